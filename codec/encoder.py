@@ -1,0 +1,187 @@
+"""Image -> .tri bytes: quantize, refine, check the decoded result, write the levels."""
+import numpy as np
+import zstandard
+
+from . import format as fmt
+from . import quantize
+from .mesh import ProgressiveMesh
+from .metrics import METRICS, metric_id
+from .refine import Refiner, default_peak
+
+DEFAULT_METRIC = "AVSS"
+ZSTD_LEVEL = 19
+LEVEL_GROWTH = 2.0
+
+
+def level_sizes(n_points, n_corners, growth=LEVEL_GROWTH):
+    """Points per level: the corners, then levels growing ``growth`` times each.
+
+    Level k >= 1 ends at about ``n_corners * growth**k`` points; the last level takes the
+    rest, so no level is empty.
+    """
+    sizes = [n_corners]
+    end = n_corners
+    while end < n_points:
+        nxt = min(n_points, max(end + 1, int(round(end * growth))))
+        if n_points - nxt < (nxt - end) / 2:  # fold a small tail into this level
+            nxt = n_points
+        sizes.append(nxt - end)
+        end = nxt
+    return sizes
+
+
+def write(points, values, header):
+    """Bytes of a .tri file for points in insertion order (corners first)."""
+    out = [fmt.SIGNATURE, fmt.pack_chunk(fmt.CHUNK_HEADER, header.pack())]
+    compressor = zstandard.ZstdCompressor(level=ZSTD_LEVEL).compressobj()
+    mesh = ProgressiveMesh(header.width, header.height, header.channels, len(points))
+    start = 0
+    for size in header.levels:
+        xy, vals = points[start:start + size], values[start:start + size]
+        order = np.argsort(xy[:, 1] * header.width + xy[:, 0], kind="stable")
+        xy, vals = xy[order], vals[order]
+        residuals = vals - mesh.predict(xy)
+        data = fmt.pack_level(xy[:, 1] * header.width + xy[:, 0], residuals)
+        # A zstd block per sub-stream (position tokens, value tokens, extra bits) gives
+        # each its own entropy tables; only the flush at the level's end is required.
+        cuts = [0, size, size * (1 + header.channels), len(data)]
+        payload = b"".join(
+            compressor.compress(data[a:b]) + compressor.flush(zstandard.COMPRESSOBJ_FLUSH_BLOCK)
+            for a, b in zip(cuts, cuts[1:]) if b > a)
+        out.append(fmt.pack_chunk(fmt.CHUNK_LEVEL, payload))
+        mesh.add(xy, vals)
+        start += size
+    out.append(fmt.pack_chunk(fmt.CHUNK_END, b""))
+    return b"".join(out)
+
+
+def decoded_image(points, values, quantizer, width, height):
+    """What a decoder outputs for these points (the encoder's own rasterization)."""
+    mesh = ProgressiveMesh(width, height, quantizer.channels, len(points))
+    n_corners = len(fmt.corners(width, height))
+    mesh.add(points[:n_corners], values[:n_corners])
+    if len(points) > n_corners:
+        mesh.add(points[n_corners:], values[n_corners:])
+    return quantizer.inverse(mesh.draw())
+
+
+class _Targets:
+    """Error targets in sample units and the check of a decoded image against them."""
+
+    def __init__(self, image, rmse, psnr, max_error):
+        self.peak = default_peak(image.dtype, image)
+        self.rmse = rmse
+        if psnr is not None:
+            from_psnr = self.peak / 10.0 ** (psnr / 20.0)
+            self.rmse = from_psnr if rmse is None else min(rmse, from_psnr)
+        self.max_error = max_error
+
+    def met(self, original, decoded):
+        err = decoded.astype(np.float64) - original.astype(np.float64)
+        if self.max_error is not None and np.abs(err).max() > self.max_error:
+            return False
+        return self.rmse is None or np.sqrt(np.mean(err * err)) <= self.rmse
+
+    def any(self):
+        return self.rmse is not None or self.max_error is not None
+
+
+def _validate(points, density, rmse, psnr, max_error, max_bytes):
+    for name, value in (("points", points), ("rmse", rmse), ("max_error", max_error),
+                        ("max_bytes", max_bytes)):
+        if value is not None and not (np.isfinite(value) and value >= 0):
+            raise ValueError(f"{name} must be a non-negative number, got {value}")
+    if psnr is not None and not np.isfinite(psnr):
+        raise ValueError(f"psnr must be finite, got {psnr}")
+    if density is not None and not 0 < density <= 1:
+        raise ValueError(f"density must be in (0, 1], got {density}")
+
+
+def encode(image, *, metric=DEFAULT_METRIC, points=None, density=None, rmse=None, psnr=None,
+           max_error=None, max_bytes=None, progress=None):
+    """Encode an image or elevation grid as .tri bytes.
+
+    Parameters
+    ----------
+    image : ndarray, shape (h, w) or (h, w, channels)
+        uint8, uint16, int16, float32 or float64 samples; 3-channel integer images are
+        coded in YCoCg-R.
+    metric : str
+        Refinement metric, one of `codec.METRICS`.
+    points, density : int, float, optional
+        Point budget (corners included) or the fraction of the pixels.
+    rmse, psnr, max_error : float, optional
+        Targets met on the decoded output, quantization included. PSNR uses the peak 255
+        or 65535 for 8/16-bit data and the data range otherwise; ``max_error`` bounds
+        every channel of every pixel.
+    max_bytes : int, optional
+        The largest file (the most points) that fits this many bytes.
+    progress : callable, optional
+        Called with the number of points chosen so far.
+
+    With no rule at all the encoder stops at 1% of the pixels.
+    """
+    _validate(points, density, rmse, psnr, max_error, max_bytes)
+    image = quantize.check_image(image)
+    targets = _Targets(image, rmse, psnr, max_error)
+    quantizer = quantize.choose(image, max_error, targets.rmse)
+    coded = quantizer.forward(image)
+    height, width = image.shape[:2]
+    n_pixels = width * height
+    n_corners = len(fmt.corners(width, height))
+    budget = n_pixels
+    if points is not None:
+        budget = min(budget, int(points))
+    if density is not None:
+        budget = min(budget, max(1, int(round(density * n_pixels))))
+    if points is None and density is None and not targets.any() and max_bytes is None:
+        budget = max(1, int(round(0.01 * n_pixels)))
+    budget = max(budget, n_corners)
+    if max_bytes is not None and points is None and density is None:
+        budget = min(budget, max(n_corners, int(max_bytes)))  # over 8 bits a point
+
+    refiner = Refiner(coded, metric)
+    # Coded-domain targets steer the refinement; the decoded image is then checked and
+    # refinement continues if the colour transform or rounding left a target unmet.
+    sse = -1.0
+    if targets.rmse is not None:
+        sse = (targets.rmse / quantizer.step) ** 2 * coded.size
+    err = -1.0 if max_error is None else max_error / quantizer.step
+    refiner.run(budget, sse, err, progress)
+    while targets.any():
+        res = refiner.result()
+        decoded = decoded_image(res.points, res.values, quantizer, width, height)
+        if targets.met(image, decoded) or refiner.n_points >= budget:
+            break
+        before = refiner.n_points
+        refiner.run(min(budget, before + max(1, before // 20)), -1.0, -1.0, progress)
+        if refiner.n_points == before:
+            break
+    res = refiner.result()
+
+    def file_for(n):
+        header = fmt.Header(width, height, quantizer.channels, image.dtype,
+                            quantizer.transform, metric_id(metric), quantizer.step,
+                            quantizer.offset, level_sizes(n, n_corners))
+        return write(res.points[:n], res.values[:n], header)
+
+    n = len(res.points)
+    data = file_for(n)
+    if max_bytes is not None and len(data) > max_bytes:
+        lo, hi = n_corners, n  # the largest prefix that fits, by bisection
+        best = file_for(lo)
+        if len(best) > max_bytes:
+            raise ValueError(f"even the corners alone need {len(best)} bytes "
+                             f"(more than max_bytes={max_bytes})")
+        while hi - lo > 1:
+            mid = (lo + hi) // 2
+            candidate = file_for(mid)
+            if len(candidate) <= max_bytes:
+                lo, best = mid, candidate
+            else:
+                hi = mid
+        data = best
+    return data
+
+
+__all__ = ["DEFAULT_METRIC", "METRICS", "encode", "level_sizes"]

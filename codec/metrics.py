@@ -1,0 +1,169 @@
+"""The 12 refinement metrics of da Silva, Santos & Pedrini (2018), Eq. 1-12.
+
+Each triangle is scored from statistics of the errors ``e = f - g`` over the pixels it
+owns, where ``f`` is the image in the coded value domain and ``g`` the rounded plane the
+decoder draws. For several channels ``|e|`` is the Euclidean norm of the channel errors
+and ``e**2`` its square. Readings (see ``format_spec/tri-format.md``):
+
+- ``A`` is the triangle's pixel count, ``sigma`` the standard deviation of the signed
+  errors (for several channels, the root of the summed channel variances);
+- ``k = |laplacian(f)| + 1`` (4-neighbour, edges replicated, channel norm): the +1 keeps
+  it positive on flat ground;
+- JC counts ``f == g`` as ``|e| <= 1/2`` in every channel (f on the value grid is g);
+- CZD terms with ``f + g == 0`` are 0, and a zero denominator scores 0;
+- SVSAM divides by ``|mean f| + 1`` so dark or negative data neither blows up nor flips.
+"""
+import numpy as np
+
+from ._jit import jit, jit_inline
+from .raster import plane_step
+
+METRICS = ("MAE", "AVS", "SVS", "LMAE", "LAVS", "MAEA", "MAES", "AVSS", "SVSAS", "JC",
+           "CZD", "SVSAM")
+MAE, AVS, SVS, LMAE, LAVS, MAEA, MAES, AVSS, SVSAS, JC, CZD, SVSAM = range(len(METRICS))
+
+# Layout of a triangle's statistics vector; per-channel error sums start at SUM.
+COUNT, MAXABS, SUMABS, SSE, MATCH, SUMABSK, MAXABSK, CZDSUM, SUMF, SUM = range(10)
+
+
+def metric_id(name):
+    """Index of a metric given by name (case-insensitive) or by index."""
+    if isinstance(name, (int, np.integer)) and 0 <= name < len(METRICS):
+        return int(name)
+    key = str(name).upper()
+    if key not in METRICS:
+        raise ValueError(f"unknown metric {name!r}; choose one of {', '.join(METRICS)}")
+    return METRICS.index(key)
+
+
+def uses_curvature(metric):
+    return metric in (LMAE, LAVS)
+
+
+@jit_inline
+def scan_span(f, curv, metric, y, lo, hi, g, r, dg, dr, den, stats, skip, best, cand):
+    """Add pixels ``lo..hi`` of row ``y`` to ``stats``; returns the best ``(key, pixel)``.
+
+    ``g`` holds the plane values at ``lo`` and is stepped exactly (see
+    `codec.raster.plane_step`). The key is ``|e|``, or ``|e| / k`` for LMAE/LAVS; pixels
+    in ``skip`` (vertex ``(x, y)`` rows) are never candidates.
+    """
+    channels = g.shape[0]
+    width = f.shape[1]
+    n = 0.0
+    sumabs = 0.0
+    sse = 0.0
+    matches = 0.0
+    sumabsk = 0.0
+    czdsum = 0.0
+    sumf = 0.0
+    sum0 = 0.0
+    maxabs = stats[MAXABS]
+    maxabsk = stats[MAXABSK]
+    for x in range(lo, hi + 1):
+        e2 = 0.0
+        a = 0.0
+        match = True
+        for c in range(channels):
+            fv = f[y, x, c]
+            gv = g[c]
+            e = fv - gv
+            e2 += e * e
+            if c == 0:
+                sum0 += e
+            else:
+                stats[SUM + c] += e
+            if abs(e) > 0.5:
+                match = False
+            if metric == CZD and fv + gv != 0:
+                czdsum += 1.0 - 2.0 * min(fv, gv) / (fv + gv)
+            if metric == SVSAM:
+                sumf += fv
+        a = np.sqrt(e2) if channels > 1 else abs(f[y, x, 0] - g[0])
+        n += 1.0
+        sse += e2
+        sumabs += a
+        if a > maxabs:
+            maxabs = a
+        if metric == JC and match:
+            matches += 1.0
+        if metric == LMAE or metric == LAVS:
+            a = a / curv[y, x]
+            sumabsk += a
+            if a > maxabsk:
+                maxabsk = a
+        if a > best:
+            vertex = False
+            for i in range(skip.shape[0]):
+                if skip[i, 0] == x and skip[i, 1] == y:
+                    vertex = True
+            if not vertex:
+                best, cand = a, y * width + x
+        plane_step(g, r, dg, dr, den)
+    stats[SUM] += sum0
+    stats[COUNT] += n
+    stats[SUMABS] += sumabs
+    stats[SSE] += sse
+    stats[MATCH] += matches
+    stats[SUMABSK] += sumabsk
+    stats[CZDSUM] += czdsum
+    stats[SUMF] += sumf
+    stats[MAXABS] = maxabs
+    stats[MAXABSK] = maxabsk
+    return best, cand
+
+
+@jit
+def _sigma(stats, n):
+    var = stats[SSE] / n
+    for c in range(SUM, stats.shape[0]):
+        mean = stats[c] / n
+        var -= mean * mean
+    return np.sqrt(max(var, 0.0))
+
+
+@jit
+def score(metric, stats):
+    """Metric value of a triangle from its statistics."""
+    n = stats[COUNT]
+    if n == 0:
+        return 0.0
+    maxabs = stats[MAXABS]
+    if metric == MAE:
+        return maxabs
+    if metric == AVS:
+        return stats[SUMABS]
+    if metric == SVS:
+        return stats[SSE]
+    if metric == LMAE:
+        return stats[MAXABSK]
+    if metric == LAVS:
+        return stats[SUMABSK]
+    if metric == MAEA:
+        return maxabs * n
+    if metric == MAES:
+        return maxabs * _sigma(stats, n)
+    if metric == AVSS:
+        return stats[SUMABS] * _sigma(stats, n)
+    if metric == SVSAS:
+        return stats[SSE] * n * _sigma(stats, n)
+    if metric == JC:
+        return maxabs * (1.0 - stats[MATCH] / n)
+    if metric == CZD:
+        if stats[CZDSUM] <= 0.0:
+            return 0.0
+        return maxabs * n / stats[CZDSUM]
+    # SVSAM
+    mean_f = stats[SUMF] / (n * (stats.shape[0] - SUM))
+    return stats[SSE] * n / (abs(mean_f) + 1.0)
+
+
+def curvature(image):
+    """``k = |laplacian| + 1`` per pixel (channel norm), float64 of shape (h, w)."""
+    f = np.asarray(image, np.float64)
+    if f.ndim == 2:
+        f = f[:, :, None]
+    padded = np.pad(f, ((1, 1), (1, 1), (0, 0)), mode="edge")
+    lap = (padded[:-2, 1:-1] + padded[2:, 1:-1] + padded[1:-1, :-2] + padded[1:-1, 2:]
+           - 4.0 * f)
+    return np.sqrt((lap * lap).sum(axis=2)) + 1.0

@@ -1,0 +1,110 @@
+"""Sample values <-> the coded integer domain the mesh is built in.
+
+Integer samples are coded as they are (step 1, offset 0: lossless on the vertices);
+3-channel integer images go through the reversible YCoCg-R transform. Float grids are
+coded as ``(v - offset) / step`` with ``offset`` the minimum and ``step`` derived from the
+requested error, stored in the header.
+"""
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import format as fmt
+
+FLOAT_LEVELS = 65535
+"""Float grids with no error target get ``step = range / FLOAT_LEVELS`` (16-bit precision)."""
+
+
+@dataclass
+class Quantizer:
+    dtype: np.dtype
+    channels: int
+    transform: int
+    step: float
+    offset: float
+
+    def forward(self, image):
+        """Coded values, float64 of shape (h, w, channels) (integers unless float input)."""
+        img = as_hwc(image)
+        if self.transform == fmt.TRANSFORM_YCOCG_R:
+            return ycocg_forward(img.astype(np.int64)).astype(np.float64)
+        if self.dtype.kind == "f":
+            return (img.astype(np.float64) - self.offset) / self.step
+        return img.astype(np.float64)
+
+    def inverse(self, coded):
+        """Decoded samples of ``dtype`` from coded integers (h, w, channels)."""
+        coded = np.asarray(coded, np.int64)
+        if self.transform == fmt.TRANSFORM_YCOCG_R:
+            coded = ycocg_inverse(coded)
+        if self.dtype.kind == "f":
+            out = (self.offset + self.step * coded.astype(np.float64)).astype(self.dtype)
+        else:
+            info = np.iinfo(self.dtype)
+            if self.step == 1.0 and self.offset == 0.0:
+                values = coded
+            else:
+                values = np.floor(self.offset + self.step * coded + 0.5)
+            out = np.clip(values, info.min, info.max).astype(self.dtype)
+        return out if self.channels > 1 else out[:, :, 0]
+
+
+def as_hwc(image):
+    arr = np.asarray(image)
+    return arr[:, :, None] if arr.ndim == 2 else arr
+
+
+def check_image(image):
+    """Raise ``ValueError`` unless ``image`` is a codable (h, w[, c]) array."""
+    arr = np.asarray(image)
+    if arr.ndim not in (2, 3) or arr.size == 0:
+        raise ValueError(f"expected a non-empty (h, w) or (h, w, channels) array, got shape "
+                         f"{arr.shape}")
+    if arr.dtype not in fmt.SAMPLE_CODES:
+        names = ", ".join(str(d) for d in fmt.SAMPLE_CODES)
+        raise ValueError(f"unsupported dtype {arr.dtype}; supported: {names}")
+    channels = 1 if arr.ndim == 2 else arr.shape[2]
+    if not 1 <= channels <= fmt.MAX_CHANNELS:
+        raise ValueError(f"{channels} channels; at most {fmt.MAX_CHANNELS} are supported")
+    if arr.dtype.kind == "f" and not np.isfinite(arr).all():
+        raise ValueError("the grid has NaN or infinite samples; fill or mask them first")
+    return arr
+
+
+def choose(image, max_error=None, rmse=None):
+    """The quantizer for ``image`` given the error targets (in sample units)."""
+    arr = check_image(image)
+    channels = 1 if arr.ndim == 2 else arr.shape[2]
+    dtype = arr.dtype
+    if dtype.kind != "f":
+        transform = fmt.TRANSFORM_YCOCG_R if channels == 3 else fmt.TRANSFORM_NONE
+        return Quantizer(dtype, channels, transform, 1.0, 0.0)
+    lo, hi = float(arr.min()), float(arr.max())
+    span = hi - lo
+    finest = span / (fmt.MAX_CODED / 2) if span > 0 else 0.0
+    step = span / FLOAT_LEVELS if span > 0 else 1.0
+    targets = [t for t in (max_error, rmse) if t is not None and t > 0]
+    if targets:
+        step = min(targets)  # vertices then err by at most half the target
+    if step <= finest:
+        raise ValueError(f"error target {min(targets)} is below what a float grid of range "
+                         f"{span:g} can be coded to ({finest:g})")
+    return Quantizer(dtype, channels, fmt.TRANSFORM_NONE, float(step), lo)
+
+
+def ycocg_forward(rgb):
+    r, g, b = rgb[..., 0], rgb[..., 1], rgb[..., 2]
+    co = r - b
+    t = b + (co >> 1)
+    cg = g - t
+    y = t + (cg >> 1)
+    return np.stack([y, co, cg], axis=-1)
+
+
+def ycocg_inverse(ycc):
+    y, co, cg = ycc[..., 0], ycc[..., 1], ycc[..., 2]
+    t = y - (cg >> 1)
+    g = cg + t
+    b = t - (co >> 1)
+    r = b + co
+    return np.stack([r, g, b], axis=-1)

@@ -1,0 +1,445 @@
+"""Greedy refinement (Algorithm 1 of da Silva et al. 2018), incremental as in hmm.
+
+Start from the image corners; repeatedly insert the candidate pixel of the triangle with
+the highest metric value, where a triangle's candidate is its non-vertex pixel of largest
+``|e|`` (``|e| / k`` for LMAE/LAVS). After an insertion only the triangles that changed
+are rescanned; each keeps its candidate, score, max error and squared-error sum, and a
+heap with back-indices gives the worst one. Metric ties go to the larger max error, so a
+triangle that still has error is refined even when its metric is 0 (sigma = 0).
+
+Errors are measured against what the decoder draws: vertex values are the image rounded
+half up to integers, planes are rounded as in `codec.raster`. The image is taken in the
+coded value domain (integers for 8/16-bit data, ``(v - offset) / step`` for float grids).
+"""
+from collections import namedtuple
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import delaunay, metrics, raster
+from ._jit import jit, jit_inline
+
+State = namedtuple("State", "image curv values cand score maxabs sse heap heap_pos eheap "
+                            "eheap_pos dirty is_dirty stack totals sizes z skip q r dq dr stats")
+
+DONE = 0
+PAUSED = 1
+
+
+# ---- a max-heap of triangles ordered by (key1, key2), with back-indices -------------
+
+@jit_inline
+def _above(k1, k2, a, b):
+    return k1[a] > k1[b] or (k1[a] == k1[b] and k2[a] > k2[b])
+
+
+@jit_inline
+def _sift_up(heap, pos, k1, k2, i):
+    t = heap[i]
+    while i > 0:
+        parent = (i - 1) >> 1
+        s = heap[parent]
+        if not _above(k1, k2, t, s):
+            break
+        heap[i] = s
+        pos[s] = i
+        i = parent
+    heap[i] = t
+    pos[t] = i
+
+
+@jit_inline
+def _sift_down(heap, pos, k1, k2, i, n):
+    t = heap[i]
+    while True:
+        child = 2 * i + 1
+        if child >= n:
+            break
+        if child + 1 < n and _above(k1, k2, heap[child + 1], heap[child]):
+            child += 1
+        s = heap[child]
+        if not _above(k1, k2, s, t):
+            break
+        heap[i] = s
+        pos[s] = i
+        i = child
+    heap[i] = t
+    pos[t] = i
+
+
+@jit_inline
+def heap_push(heap, pos, k1, k2, n, t):
+    heap[n] = t
+    _sift_up(heap, pos, k1, k2, n)
+    return n + 1
+
+
+@jit_inline
+def heap_remove(heap, pos, k1, k2, n, t):
+    i = pos[t]
+    if i < 0:
+        return n
+    pos[t] = -1
+    n -= 1
+    if i < n:
+        moved = heap[n]
+        heap[i] = moved
+        pos[moved] = i
+        _sift_down(heap, pos, k1, k2, i, n)
+        _sift_up(heap, pos, k1, k2, pos[moved])
+    return n
+
+
+# ---- scanning a triangle ----------------------------------------------------------
+
+@jit
+def scan_triangle(mesh, st, t, width, height, metric):
+    """Recompute triangle ``t``'s statistics, score and candidate pixel."""
+    tri, px, py = mesh.tri, mesh.px, mesh.py
+    z, skip, stats = st.z, st.skip, st.stats
+    for i in range(3):
+        v = tri[3 * t + i]
+        z[i, :] = st.values[v]
+        skip[i, 0], skip[i, 1] = px[v], py[v]
+    x0, y0, x1, y1, x2, y2 = skip[0, 0], skip[0, 1], skip[1, 0], skip[1, 1], skip[2, 0], skip[2, 1]
+    stats[:] = 0.0
+    best, cand = 0.0, -1
+    for y in range(min(y0, y1, y2), max(y0, y1, y2) + 1):
+        lo, hi = raster.row_span(x0, y0, x1, y1, x2, y2, y, width, height)
+        if lo > hi:
+            continue
+        den = raster.plane_start(x0, y0, x1, y1, x2, y2, z, lo, y, st.q, st.r, st.dq, st.dr)
+        best, cand = metrics.scan_span(st.image, st.curv, metric, y, lo, hi, st.q, st.r, st.dq,
+                                       st.dr, den, stats, skip, best, cand)
+    _store_scan(st, t, cand, metric)
+
+
+@jit
+def _store_scan(st, t, cand, metric):
+    st.cand[t] = cand
+    st.score[t] = metrics.score(metric, st.stats)
+    st.maxabs[t] = st.stats[metrics.MAXABS]
+    st.sse[t] = st.stats[metrics.SSE]
+
+
+@jit
+def _rescan(mesh, st, t, width, height, metric, track_err):
+    """Rescan ``t`` and requeue it; the max-error heap is kept only when a rule needs it."""
+    sizes = st.sizes
+    sizes[0] = heap_remove(st.heap, st.heap_pos, st.score, st.maxabs, sizes[0], t)
+    if track_err:
+        sizes[1] = heap_remove(st.eheap, st.eheap_pos, st.maxabs, st.maxabs, sizes[1], t)
+    st.totals[0] -= st.sse[t]
+    scan_triangle(mesh, st, t, width, height, metric)
+    st.totals[0] += st.sse[t]
+    if st.cand[t] >= 0:
+        sizes[0] = heap_push(st.heap, st.heap_pos, st.score, st.maxabs, sizes[0], t)
+    if track_err:
+        sizes[1] = heap_push(st.eheap, st.eheap_pos, st.maxabs, st.maxabs, sizes[1], t)
+
+
+@jit
+def _set_vertex_value(st, p, x, y):
+    for c in range(st.values.shape[1]):
+        st.values[p, c] = np.floor(st.image[y, x, c] + 0.5)
+
+
+@jit
+def _start(mesh, st, width, height, metric):
+    delaunay.init_rectangle(mesh, width, height)
+    for p in range(4):
+        _set_vertex_value(st, p, mesh.px[p], mesh.py[p])
+    for t in range(mesh.count[1]):
+        _rescan(mesh, st, t, width, height, metric, True)
+
+
+@jit
+def _run(mesh, st, width, height, metric, max_points, target_sse, target_err, pause_at):
+    """Insert points until a stop rule holds (DONE) or ``pause_at`` points (PAUSED)."""
+    sizes = st.sizes
+    track_err = target_err >= 0
+    while True:
+        n = mesh.count[0]
+        if (n >= max_points or st.totals[0] <= target_sse or sizes[0] == 0
+                or (sizes[1] > 0 and st.maxabs[st.eheap[0]] <= target_err)):
+            return DONE
+        if n >= pause_at:
+            return PAUSED
+        t = st.heap[0]
+        pixel = st.cand[t]
+        x, y = pixel % width, pixel // width
+        mesh.px[n], mesh.py[n] = x, y
+        _set_vertex_value(st, n, x, y)
+        n_dirty = delaunay.insert(mesh, n, t, st.stack, st.dirty, st.is_dirty, 0)
+        mesh.count[0] = n + 1
+        for i in range(n_dirty):
+            s = st.dirty[i]
+            st.is_dirty[s] = False
+            _rescan(mesh, st, s, width, height, metric, track_err)
+
+
+# ---- one-row and one-column images ------------------------------------------------
+
+@jit
+def _scan_segment(st, pos, i, last, metric):
+    """Statistics of segment ``i`` (pixels pos[i] .. pos[i+1], the end only if last)."""
+    a, b = pos[i], pos[i + 1]
+    st.skip[:, 1] = 0
+    st.skip[0, 0], st.skip[1, 0], st.skip[2, 0] = a, b, b
+    st.stats[:] = 0.0
+    den = raster.line_start(st.values[i], st.values[i + 1], a, b, a, st.q, st.r, st.dq, st.dr)
+    best, cand = metrics.scan_span(st.image, st.curv, metric, 0, a, b if last else b - 1,
+                                   st.q, st.r, st.dq, st.dr, den, st.stats, st.skip, 0.0, -1)
+    _store_scan(st, i, cand, metric)
+
+
+@jit
+def _run_line(st, pos, order, n, metric, max_points, target_sse, target_err):
+    """Greedy refinement on a line; ``pos``/``st.values`` sorted, ``order`` = insertion."""
+    length = st.image.shape[1]
+    total = 0.0
+    for i in range(n - 1):
+        _scan_segment(st, pos, i, i == n - 2, metric)
+        total += st.sse[i]
+    while n < max_points:
+        best = -1
+        worst_err = 0.0
+        for i in range(n - 1):
+            worst_err = max(worst_err, st.maxabs[i])
+            if st.cand[i] >= 0 and (best < 0 or st.score[i] > st.score[best] or (
+                    st.score[i] == st.score[best] and st.maxabs[i] > st.maxabs[best])):
+                best = i
+        if best < 0 or total <= target_sse or worst_err <= target_err:
+            break
+        x = st.cand[best]
+        for j in range(n - 1, best, -1):  # open slot best + 1
+            pos[j + 1] = pos[j]
+            st.values[j + 1, :] = st.values[j, :]
+            st.cand[j + 1], st.score[j + 1] = st.cand[j], st.score[j]
+            st.maxabs[j + 1], st.sse[j + 1] = st.maxabs[j], st.sse[j]
+        pos[best + 1] = x
+        _set_vertex_value(st, best + 1, x, 0)
+        order[n] = x
+        n += 1
+        total -= st.sse[best]
+        for i in (best, best + 1):
+            _scan_segment(st, pos, i, i == n - 2, metric)
+            total += st.sse[i]
+    st.totals[0] = total
+    return n
+
+
+# ---- public API -------------------------------------------------------------------
+
+@dataclass
+class Refinement:
+    """Result of `refine`.
+
+    Attributes
+    ----------
+    points : ndarray of int64, shape (n, 2)
+        Vertex ``(x, y)`` positions in insertion order (corners first).
+    values : ndarray of int64, shape (n, channels)
+        Vertex values (image rounded half up, coded value domain).
+    triangles : ndarray of int32, shape (m, 3)
+        Indices into ``points`` (empty for one-row or one-column images).
+    sse : float
+        Sum of squared errors of the drawn planes over all pixels and channels.
+    max_error : float
+        Largest per-pixel error norm.
+    """
+    points: np.ndarray
+    values: np.ndarray
+    triangles: np.ndarray
+    sse: float
+    max_error: float
+
+
+def _image3(image):
+    arr = np.asarray(image)
+    if arr.ndim == 2:
+        arr = arr[:, :, None]
+    if arr.ndim != 3 or arr.shape[2] < 1 or arr.size == 0:
+        raise ValueError(f"expected an (h, w) or (h, w, channels) image, got shape {arr.shape}")
+    if not (np.issubdtype(arr.dtype, np.integer) or np.issubdtype(arr.dtype, np.floating)):
+        raise ValueError(f"unsupported image dtype {arr.dtype}")
+    f = np.ascontiguousarray(arr, dtype=np.float64)
+    if not np.isfinite(f).all():
+        raise ValueError("image has NaN or infinite values")
+    if np.abs(f).max() >= 2.0 ** 31:
+        raise ValueError("image values must lie within +-2**31 in the coded domain")
+    return f
+
+
+def _targets(f, points, density, rmse, psnr, max_error, peak):
+    """Point budget, target SSE and target max error in the image's units (-1: none)."""
+    height, width, channels = f.shape
+    n_pixels = height * width
+    budget = n_pixels
+    if points is not None:
+        budget = min(budget, int(points))
+    if density is not None:
+        if not 0.0 < density <= 1.0:
+            raise ValueError(f"density must be in (0, 1], got {density}")
+        budget = min(budget, max(1, int(round(density * n_pixels))))
+    if budget < 1:
+        raise ValueError(f"point budget must be at least 1, got {budget}")
+    target_rmse = -1.0
+    if rmse is not None:
+        target_rmse = float(rmse)
+    if psnr is not None:
+        if peak is None:
+            raise ValueError("a PSNR target needs the peak value")
+        target_rmse = max(target_rmse, float(peak) / 10.0 ** (float(psnr) / 20.0))
+    target_sse = target_rmse * target_rmse * n_pixels * channels if target_rmse >= 0 else -1.0
+    target_err = float(max_error) if max_error is not None else -1.0
+    return budget, target_sse, target_err
+
+
+class Refiner:
+    """Resumable refinement of one image; see `refine` for the parameters."""
+
+    def __init__(self, image, metric="AVSS"):
+        self.image = _image3(image)
+        self.metric = metrics.metric_id(metric)
+        height, width, channels = self.image.shape
+        delaunay.check_size(width, height)
+        self.width, self.height = width, height
+        self.curv = (metrics.curvature(self.image) if metrics.uses_curvature(self.metric)
+                     else np.ones((1, 1)))
+        self.line = width == 1 or height == 1
+        if self.line:
+            self._start_line()
+        else:
+            self.mesh = delaunay.empty_mesh(1024)
+            self.state = self._new_state(1024)
+            _start(self.mesh, self.state, width, height, self.metric)
+
+    def _new_state(self, capacity):
+        channels = self.image.shape[2]
+        n_tri = 2 * capacity
+        return State(
+            self.image, self.curv, np.zeros((capacity, channels), np.int64),
+            np.full(n_tri, -1, np.int64), np.zeros(n_tri), np.zeros(n_tri), np.zeros(n_tri),
+            np.zeros(n_tri, np.int32), np.full(n_tri, -1, np.int32),
+            np.zeros(n_tri, np.int32), np.full(n_tri, -1, np.int32),
+            np.zeros(n_tri, np.int64), np.zeros(n_tri, np.bool_), np.zeros(n_tri, np.int64),
+            np.zeros(1), np.zeros(2, np.int64), np.zeros((3, channels), np.int64),
+            np.zeros((3, 2), np.int64),
+            np.zeros(channels, np.int64), np.zeros(channels, np.int64),
+            np.zeros(channels, np.int64), np.zeros(channels, np.int64),
+            np.zeros(metrics.SUM + channels))
+
+    def _grow(self, capacity):
+        old, mesh = self.state, self.mesh
+        new = self._new_state(capacity)
+        n, m = int(mesh.count[0]), int(mesh.count[1])
+        new.values[:n] = old.values[:n]
+        for name in ("cand", "score", "maxabs", "sse", "heap", "heap_pos", "eheap",
+                     "eheap_pos"):
+            getattr(new, name)[:m] = getattr(old, name)[:m]
+        new.totals[:] = old.totals
+        new.sizes[:] = old.sizes
+        self.state = new
+        self.mesh = delaunay.grow_mesh(mesh, capacity)
+
+    def _start_line(self):
+        length = max(self.width, self.height)
+        line = self.image.reshape(1, length, -1)
+        self.image_line = line
+        self.state = self._new_state(length)._replace(image=line, curv=self.curv.reshape(1, -1)
+                                                      if self.curv.size > 1 else self.curv)
+        pos = np.zeros(length, np.int64)
+        self.order = np.zeros(length, np.int64)
+        n = 1
+        if length > 1:
+            pos[1] = length - 1
+            self.order[1] = length - 1
+            n = 2
+        for i in range(n):
+            _set_vertex_value(self.state, i, pos[i], 0)
+        self.pos, self.n_line = pos, n
+
+    @property
+    def n_points(self):
+        return self.n_line if self.line else int(self.mesh.count[0])
+
+    def run(self, max_points, target_sse=-1.0, target_err=-1.0, progress=None):
+        """Insert points until ``max_points``, ``sse <= target_sse`` or error <= target."""
+        if self.line:
+            self.n_line = _run_line(self.state, self.pos, self.order, self.n_line, self.metric,
+                                    max_points, target_sse, target_err)
+            return
+        while True:
+            capacity = len(self.mesh.px)
+            pause = min(capacity, self.n_points + max(4096, self.n_points // 4))
+            status = _run(self.mesh, self.state, self.width, self.height, self.metric,
+                          max_points, target_sse, target_err, pause)
+            if progress is not None:
+                progress(self.n_points)
+            if status == DONE:
+                return
+            if self.n_points >= capacity:
+                self._grow(min(2 * capacity, self.width * self.height))
+
+    def result(self):
+        """The current mesh as a `Refinement`."""
+        if self.line:
+            n = self.n_line
+            order = self.order[:n]
+            rank = np.searchsorted(self.pos[:n], order)
+            xy = np.zeros((n, 2), np.int64)
+            xy[:, 0 if self.height == 1 else 1] = order
+            errs = self.state.maxabs[:max(n - 1, 0)]
+            return Refinement(xy, self.state.values[rank].copy(), np.zeros((0, 3), np.int32),
+                              float(self.state.totals[0]),
+                              float(errs.max()) if len(errs) else 0.0)
+        n = self.n_points
+        m = int(self.mesh.count[1])
+        return Refinement(delaunay.mesh_points(self.mesh), self.state.values[:n].copy(),
+                          delaunay.mesh_triangles(self.mesh), float(self.state.totals[0]),
+                          float(self.state.maxabs[:m].max()))
+
+
+def default_peak(dtype, image):
+    """PSNR peak: 255 or 65535 for 8/16-bit data, the data range otherwise."""
+    dtype = np.dtype(dtype)
+    if dtype == np.uint8:
+        return 255.0
+    if dtype == np.uint16:
+        return 65535.0
+    arr = np.asarray(image)
+    return float(arr.max() - arr.min()) or 1.0
+
+
+def refine(image, metric="AVSS", *, points=None, density=None, rmse=None, psnr=None,
+           max_error=None, peak=None, progress=None):
+    """Choose mesh points by greedy refinement.
+
+    Parameters
+    ----------
+    image : array_like, shape (h, w) or (h, w, channels)
+        Integer or float samples in the coded value domain (|v| < 2**31).
+    metric : str
+        One of `codec.metrics.METRICS`.
+    points, density : int, float, optional
+        Stop at this many points (corners included) or this fraction of the pixels.
+    rmse, psnr, max_error : float, optional
+        Stop as soon as the drawn planes reach this RMSE (over all samples), PSNR (with
+        ``peak``, default from the dtype) or largest per-pixel error norm.
+    progress : callable, optional
+        Called now and then with the number of points so far.
+
+    Returns
+    -------
+    Refinement
+        Stops at the first point count where any rule holds, or when no pixel is left
+        with an error.
+    """
+    f = _image3(image)
+    if psnr is not None and peak is None:
+        peak = default_peak(np.asarray(image).dtype, image)
+    budget, target_sse, target_err = _targets(f, points, density, rmse, psnr, max_error, peak)
+    refiner = Refiner(f, metric)
+    refiner.run(budget, target_sse, target_err, progress)
+    return refiner.result()

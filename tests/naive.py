@@ -1,0 +1,167 @@
+"""Slow, obvious reference implementations the fast kernels are tested against."""
+from fractions import Fraction
+import math
+
+import numpy as np
+
+_BIG = 1 << 64  # separates the perturbation orders: every cofactor is below 2**62
+
+
+def raster_rank(x, y):
+    """Raster order of a pixel, the same for every image up to 2**20 wide."""
+    return (int(y) << 20) + int(x)
+
+
+def in_circle(a, b, c, d):
+    """Is ``d`` inside the circle of ccw ``abc``, with lifts ``z = |p|^2 + eps^(-rank)``?
+
+    The perturbation is written out with big integers: the four points, ranked 0-3 in
+    raster order, are lifted by ``_BIG ** rank`` on top of ``|p|^2 * _BIG ** 5``, so any
+    nonzero exact determinant dominates and, on a tie, the latest point's term does.
+    """
+    scale = _BIG ** 5
+
+    def lift(p):
+        return (p[0] * p[0] + p[1] * p[1]) * scale + _BIG ** rank_of[p]
+
+    pts = [tuple(map(int, p)) for p in (a, b, c, d)]
+    order = sorted(pts, key=lambda p: raster_rank(*p))
+    rank_of = {p: i for i, p in enumerate(order)}
+    (ax, ay), (bx, by), (cx, cy), (dx, dy) = pts
+    za, zb, zc, zd = (lift(p) for p in pts)
+    m = [[ax - dx, ay - dy, za - zd], [bx - dx, by - dy, zb - zd], [cx - dx, cy - dy, zc - zd]]
+    det = (m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
+           - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+           + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]))
+    return det > 0
+
+
+def orient(a, b, c):
+    return (int(b[0]) - int(a[0])) * (int(c[1]) - int(a[1])) - \
+        (int(b[1]) - int(a[1])) * (int(c[0]) - int(a[0]))
+
+
+def check_delaunay(points, triangles, width, height):
+    """Assert that ``triangles`` is the perturbed Delaunay triangulation of ``points``."""
+    points = [tuple(map(int, p)) for p in points]
+    area = 0
+    used = set()
+    for t in triangles:
+        a, b, c = (points[i] for i in t)
+        o = orient(a, b, c)
+        assert o > 0, f"triangle {a, b, c} is not positively oriented"
+        area += o
+        used.update(int(i) for i in t)
+        for i, d in enumerate(points):
+            if i in t:
+                continue
+            assert not in_circle(a, b, c, d), f"{d} inside the circle of {a, b, c}"
+    assert area == 2 * (width - 1) * (height - 1), "triangles do not tile the rectangle"
+    assert used == set(range(len(points))), "some point is not a vertex"
+
+
+def owner_side(a, b, p, width, height):
+    """Is pixel ``p`` on the inner side of edge ``a -> b`` under the ownership rule?"""
+    o = orient(a, b, p)
+    if o != 0:
+        return o > 0
+    sx = -1 if p[0] == width - 1 else 1
+    sy = -1 if p[1] == height - 1 else 1
+    dx, dy = int(b[0]) - int(a[0]), int(b[1]) - int(a[1])
+    # cross(b - a, (sx, sy*eps)) = -dy*sx + dx*sy*eps
+    return (-dy * sx, dx * sy) > (0, 0)
+
+
+def owners(points, triangles, width, height):
+    """Owning triangle of every pixel, found by testing every triangle."""
+    own = np.full((height, width), -1, np.int64)
+    for y in range(height):
+        for x in range(width):
+            for k, t in enumerate(triangles):
+                a, b, c = (points[i] for i in t)
+                if all(owner_side(u, v, (x, y), width, height)
+                       for u, v in ((a, b), (b, c), (c, a))):
+                    assert own[y, x] < 0, f"pixel {(x, y)} owned twice"
+                    own[y, x] = k
+            assert own[y, x] >= 0, f"pixel {(x, y)} owned by no triangle"
+    return own
+
+
+def plane_value(points, values, t, x, y):
+    """Exact plane through triangle ``t`` at ``(x, y)``, rounded half up, per channel."""
+    a, b, c = (points[i] for i in t)
+    d = orient(a, b, c)
+    w = (orient(b, c, (x, y)), orient(c, a, (x, y)), orient(a, b, (x, y)))
+    out = []
+    for ch in range(values.shape[1]):
+        num = sum(int(values[i, ch]) * wi for i, wi in zip(t, w))
+        out.append(math.floor(Fraction(num, d) + Fraction(1, 2)))
+    return out
+
+
+def rasterize(points, values, triangles, width, height):
+    own = owners(points, triangles, width, height)
+    out = np.zeros((height, width, values.shape[1]), np.int64)
+    for y in range(height):
+        for x in range(width):
+            out[y, x] = plane_value(points, values, triangles[own[y, x]], x, y)
+    return out
+
+
+def triangle_metric(name, f, g, curv):
+    """A metric of Eq. 1-12 from the pixels of one triangle, read as in codec.metrics.
+
+    ``f`` and ``g`` are (pixels, channels) arrays, ``curv`` the (pixels,) Laplacian weights.
+    """
+    e = f - g
+    norm = np.sqrt((e * e).sum(axis=1))
+    n = len(norm)
+    if n == 0:
+        return 0.0
+    sigma = np.sqrt(max(((e - e.mean(axis=0)) ** 2).sum(axis=1).mean(), 0.0))
+    mae = norm.max()
+    sse = (norm * norm).sum()
+    if name == "MAE":
+        return mae
+    if name == "AVS":
+        return norm.sum()
+    if name == "SVS":
+        return sse
+    if name == "LMAE":
+        return (norm / curv).max()
+    if name == "LAVS":
+        return (norm / curv).sum()
+    if name == "MAEA":
+        return mae * n
+    if name == "MAES":
+        return mae * sigma
+    if name == "AVSS":
+        return norm.sum() * sigma
+    if name == "SVSAS":
+        return sse * n * sigma
+    if name == "JC":
+        return mae * (1 - np.all(np.abs(e) <= 0.5, axis=1).sum() / n)
+    if name == "CZD":
+        total = f + g
+        terms = np.where(total != 0, 1 - 2 * np.minimum(f, g) / np.where(total, total, 1), 0)
+        den = terms.sum()
+        return mae * n / den if den > 0 else 0.0
+    if name == "SVSAM":
+        return sse * n / (abs(f.mean()) + 1)
+    raise ValueError(name)
+
+
+def curvature(f):
+    """|4-neighbour Laplacian| + 1 with replicated edges, channel norm, by loops."""
+    h, w, ch = f.shape
+    out = np.zeros((h, w))
+    for y in range(h):
+        for x in range(w):
+            acc = 0.0
+            for c in range(ch):
+                nb = [f[max(y - 1, 0), x, c], f[min(y + 1, h - 1), x, c],
+                      f[y, max(x - 1, 0), c], f[y, min(x + 1, w - 1), c]]
+                lap = sum(nb) - 4 * f[y, x, c]
+                acc += lap * lap
+            out[y, x] = math.sqrt(acc) + 1
+    return out
