@@ -146,9 +146,10 @@ def _decode_streaming(source, folder, suffix, max_bytes, strict):
             if not piece:
                 break
             received += len(piece)
-            for image in dec.feed(piece):
-                path = os.path.join(folder, f"level-{dec.levels_done - 1:02d}{suffix}")
-                io.write_image(path, image, suffix)
+            images = dec.feed(piece)
+            first = dec.levels_done - len(images)
+            for k, image in enumerate(images, start=first):
+                io.write_image(os.path.join(folder, f"level-{k:02d}{suffix}"), image, suffix)
     finally:
         if stream is not sys.stdin.buffer:
             stream.close()

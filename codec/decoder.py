@@ -25,10 +25,13 @@ class Decoder:
     draw_levels : bool
         Draw an image at every completed level (for progressive display); otherwise
         `feed` returns no images and `image` draws on demand.
+    max_pixels : int
+        Refuse images larger than this (default `codec.format.MAX_PIXELS`).
     """
 
-    def __init__(self, draw_levels=True):
+    def __init__(self, draw_levels=True, max_pixels=fmt.MAX_PIXELS):
         self.draw_levels = draw_levels
+        self.max_pixels = max_pixels
         self._buffer = bytearray()
         self._pos = 0
         self._signed = False
@@ -77,7 +80,7 @@ class Decoder:
         if self.header is None:
             if kind != fmt.CHUNK_HEADER:
                 raise TriFormatError(f"first chunk is {kind!r}, expected IHDR")
-            self.header = fmt.Header.unpack(payload)
+            self.header = fmt.Header.unpack(payload, self.max_pixels)
             h = self.header
             self._quantizer = Quantizer(h.dtype, h.channels, h.transform, h.step, h.offset)
             self._mesh = ProgressiveMesh(h.width, h.height, h.channels, h.n_points)
@@ -135,8 +138,8 @@ class Decoder:
         return m.xy[:m.n].copy(), m.values[:m.n].copy(), m.triangles()
 
 
-def _decoder_for(data, level, strict):
-    dec = Decoder(draw_levels=False)
+def _decoder_for(data, level, strict, max_pixels):
+    dec = Decoder(draw_levels=False, max_pixels=max_pixels)
     if level is not None:
         if level < 0:
             raise ValueError(f"level must be >= 0, got {level}")
@@ -179,7 +182,7 @@ def _prefix_end(data, level):
                 return pos
 
 
-def decode(data, level=None, strict=False):
+def decode(data, level=None, strict=False, max_pixels=fmt.MAX_PIXELS):
     """Decode .tri bytes to an array of the original dtype and shape.
 
     Parameters
@@ -191,21 +194,23 @@ def decode(data, level=None, strict=False):
     strict : bool
         Raise `TriFormatError` on a truncated file instead of decoding its complete
         levels with a `TruncatedFileWarning`.
+    max_pixels : int
+        Refuse larger images (a guard against hostile headers).
     """
-    return _decoder_for(bytes(data), level, strict).image()
+    return _decoder_for(bytes(data), level, strict, max_pixels).image()
 
 
-def decode_mesh(data, level=None, strict=False):
+def decode_mesh(data, level=None, strict=False, max_pixels=fmt.MAX_PIXELS):
     """``(points, values, triangles)`` of a file: the mesh itself, values decoded."""
-    dec = _decoder_for(bytes(data), level, strict)
+    dec = _decoder_for(bytes(data), level, strict, max_pixels)
     points, coded, triangles = dec.mesh()
     values = dec._quantizer.inverse(coded[None])
     return points, values.reshape(len(points), -1), triangles
 
 
-def read_info(data):
+def read_info(data, max_pixels=fmt.MAX_PIXELS):
     """Header fields and per-level sizes of a file, without drawing anything."""
-    dec = Decoder(draw_levels=False)
+    dec = Decoder(draw_levels=False, max_pixels=max_pixels)
     dec.feed(bytes(data))
     if dec.header is None:
         raise TriFormatError("file ends before its header")

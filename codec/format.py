@@ -36,8 +36,9 @@ TRANSFORM_NONE = 0
 TRANSFORM_YCOCG_R = 1
 
 MAX_CHANNELS = 4
-MAX_PIXELS = 1 << 28
-"""Largest width * height a decoder accepts (a decoded image must fit in memory)."""
+MAX_PIXELS = 1 << 27
+"""Default largest width * height a decoder accepts, so that a tiny hostile file cannot
+ask for gigabytes; callers that expect bigger images pass their own limit."""
 
 MAX_CODED = 1 << 31
 """Vertex values in the coded domain must have magnitude below this."""
@@ -75,7 +76,7 @@ class Header:
         return fixed + struct.pack(f">{len(self.levels)}I", *self.levels)
 
     @classmethod
-    def unpack(cls, payload):
+    def unpack(cls, payload, max_pixels=MAX_PIXELS):
         if len(payload) < _HEADER_FIXED.size:
             raise TriFormatError("IHDR chunk is too short")
         (version, width, height, channels, sample, transform, metric, step, offset, n_points,
@@ -88,16 +89,17 @@ class Header:
         levels = list(struct.unpack_from(f">{n_levels}I", payload, _HEADER_FIXED.size))
         header = cls(width, height, channels, SAMPLE_TYPES.get(sample), transform, metric,
                      step, offset, levels)
-        header.validate(sample, n_points)
+        header.validate(sample, n_points, max_pixels)
         return header
 
-    def validate(self, sample=None, n_points=None):
-        """Raise `TriFormatError` if the header is impossible."""
+    def validate(self, sample=None, n_points=None, max_pixels=MAX_PIXELS):
+        """Raise `TriFormatError` if the header is impossible or over ``max_pixels``."""
         w, h = self.width, self.height
         if not (1 <= w <= MAX_SIDE and 1 <= h <= MAX_SIDE):
             raise TriFormatError(f"image size {w}x{h} outside 1..{MAX_SIDE}")
-        if w * h > MAX_PIXELS:
-            raise TriFormatError(f"image of {w * h} pixels exceeds the {MAX_PIXELS} limit")
+        if w * h > max_pixels:
+            raise TriFormatError(f"image of {w * h} pixels exceeds the decoder's limit of "
+                                 f"{max_pixels} (pass max_pixels to raise it)")
         if not 1 <= self.channels <= MAX_CHANNELS:
             raise TriFormatError(f"channel count {self.channels} outside 1..{MAX_CHANNELS}")
         if self.dtype is None:
@@ -109,6 +111,10 @@ class Header:
             raise TriFormatError("YCoCg-R needs 3 integer channels")
         if not (np.isfinite(self.step) and self.step > 0 and np.isfinite(self.offset)):
             raise TriFormatError(f"bad value step {self.step} or offset {self.offset}")
+        if self.dtype.kind == "f" and (abs(self.offset) + self.step * MAX_CODED
+                                       > np.finfo(self.dtype).max):
+            raise TriFormatError(f"value step {self.step} and offset {self.offset} overflow "
+                                 f"{self.dtype}")
         if not self.levels or self.levels[0] != len(corners(w, h)):
             raise TriFormatError("level 0 must hold exactly the image corners")
         if any(n < 1 for n in self.levels):

@@ -74,10 +74,8 @@ def encode_image(array, suffix):
     if suffix not in _WRITERS:
         raise ValueError(f"unknown output format {suffix!r}; use .png, .tif or .npy")
     arr = np.asarray(array)
-    if arr.ndim == 2 and arr.dtype == np.uint16:
-        img = Image.fromarray(arr, mode="I;16") if _WRITERS[suffix] == "PNG" else \
-            Image.fromarray(arr)
-    elif arr.dtype == np.uint8 and (arr.ndim == 2 or arr.shape[2] == 3):
+    if (arr.ndim == 2 and arr.dtype == np.uint16) or (
+            arr.dtype == np.uint8 and (arr.ndim == 2 or arr.shape[2] == 3)):
         img = Image.fromarray(arr)
     elif arr.ndim == 2 and arr.dtype.kind == "f" and _WRITERS[suffix] == "TIFF":
         img = Image.fromarray(arr.astype(np.float32), mode="F")

@@ -1,0 +1,271 @@
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import codec
+from codec import encoder, format as fmt, quantize
+from codec.mesh import ProgressiveMesh
+
+DATA = Path(__file__).parent / "data"
+
+
+def load_png(name):
+    from PIL import Image
+    return np.asarray(Image.open(DATA / name))
+
+
+def smooth(h, w, seed=0, dtype=np.uint8, scale=80):
+    y, x = np.mgrid[0:h, 0:w]
+    rng = np.random.default_rng(seed)
+    img = 120 + scale * np.sin(x / 5.0 + rng.random()) * np.cos(y / 7.0)
+    return np.clip(img + rng.normal(0, 2, (h, w)), 0, 255).astype(dtype)
+
+
+def psnr(a, b, peak):
+    mse = np.mean((a.astype(float) - b.astype(float)) ** 2)
+    return np.inf if mse == 0 else 10 * np.log10(peak ** 2 / mse)
+
+
+def test_decode_equals_the_encoders_own_rasterization():
+    img = load_png("moon-64.png")
+    data = codec.encode(img, points=200)
+    points, values, triangles = codec.decode_mesh(data)
+    from codec.refine import refine
+    res = refine(img, encoder.DEFAULT_METRIC, points=200)
+    assert {tuple(p) for p in points} == {tuple(p) for p in res.points}
+    own = quantize.Quantizer(np.dtype(np.uint8), 1, 0, 1.0, 0.0).inverse(
+        codec_raster(res, 64, 64))
+    np.testing.assert_array_equal(codec.decode(data), own)
+
+
+def codec_raster(res, w, h):
+    from codec.raster import rasterize
+    return rasterize(res.points, res.values, res.triangles, w, h)
+
+
+@pytest.mark.parametrize("kind", ["u8", "u16", "i16", "f32", "f64", "rgb", "rgb16", "two"])
+def test_round_trip_keeps_dtype_and_shape(kind):
+    base = smooth(20, 30)
+    arrays = {
+        "u8": base, "u16": base.astype(np.uint16) * 250, "i16": base.astype(np.int16) - 300,
+        "f32": base.astype(np.float32) / 7 - 10, "f64": base.astype(np.float64) * 1e3,
+        "rgb": load_png("astronaut-rgb-64.png")[:20, :30],
+        "rgb16": load_png("astronaut-rgb-64.png")[:20, :30].astype(np.uint16) * 257,
+        "two": np.stack([base, 255 - base], axis=2)}
+    img = arrays[kind]
+    out = codec.decode(codec.encode(img, density=0.2))
+    assert out.dtype == img.dtype and out.shape == img.shape
+
+
+def test_lossless_when_every_pixel_is_a_vertex():
+    for img in (smooth(9, 13), load_png("astronaut-rgb-64.png")[:8, :8],
+                (smooth(9, 13).astype(np.uint16) * 255)):
+        out = codec.decode(codec.encode(img, density=1.0))
+        np.testing.assert_array_equal(out, img)
+
+
+@pytest.mark.parametrize("target", [3.0, 8.0])
+def test_max_error_bound_holds_on_decoded_output(target):
+    for img in (smooth(40, 40, seed=2), load_png("astronaut-rgb-64.png")[:40, :40]):
+        out = codec.decode(codec.encode(img, max_error=target))
+        assert np.abs(out.astype(float) - img.astype(float)).max() <= target
+
+
+def test_rmse_and_psnr_targets_hold_on_decoded_output():
+    img = load_png("moon-64.png")
+    out = codec.decode(codec.encode(img, rmse=2.0))
+    assert np.sqrt(np.mean((out.astype(float) - img) ** 2)) <= 2.0
+    rgb = load_png("astronaut-rgb-64.png")
+    out = codec.decode(codec.encode(rgb, psnr=28.0))
+    assert psnr(out, rgb, 255) >= 28.0
+
+
+def test_float_grid_max_error_and_step_in_header():
+    dem = np.load(DATA / "jacksboro-dem-48.npy")
+    for e in (0.5, 5.0, 20.0):
+        data = codec.encode(dem, max_error=e)
+        out = codec.decode(data)
+        assert out.dtype == np.float32
+        assert np.abs(out.astype(np.float64) - dem).max() <= e
+        info = codec.read_info(data)
+        assert info["step"] == e and info["offset"] == float(dem.min())
+
+
+def test_negative_float_grid_round_trip():
+    y, x = np.mgrid[0:30, 0:25]
+    grid = (-400.0 + 30 * np.sin(x / 3.0) * y).astype(np.float32)
+    out = codec.decode(codec.encode(grid, max_error=1.0))
+    assert np.abs(out - grid).max() <= 1.0
+
+
+def test_every_level_prefix_equals_encoding_only_those_points():
+    img = load_png("moon-64.png")
+    data = codec.encode(img, points=300)
+    info = codec.read_info(data)
+    points, _, _ = codec.decode_mesh(data)
+    order = insertion_order(img, 300)
+    total = 0
+    for k, n in enumerate(info["levels"]):
+        total += n
+        prefix = codec.decode(data, level=k)
+        alone = codec.decode(encode_points(img, order.points[:total], order.values[:total]))
+        np.testing.assert_array_equal(prefix, alone)
+    assert total == 300 and len(points) == 300
+
+
+def insertion_order(img, n):
+    from codec.refine import refine
+    return refine(img, encoder.DEFAULT_METRIC, points=n)
+
+
+def encode_points(img, points, values):
+    """A file holding exactly these points, in one level after the corners."""
+    header = fmt.Header(img.shape[1], img.shape[0], 1, img.dtype, 0, 0, 1.0, 0.0,
+                        [4, len(points) - 4] if len(points) > 4 else [4])
+    return encoder.write(points, values, header)
+
+
+def chunk_ends(data):
+    """Byte offsets just after each chunk."""
+    pos, ends = len(fmt.SIGNATURE), []
+    while pos < len(data):
+        _, _, pos = fmt.read_chunk(data, pos)
+        ends.append(pos)
+    return ends
+
+
+def test_truncated_file_decodes_complete_levels_with_a_warning():
+    img = load_png("moon-64.png")
+    data = codec.encode(img, points=400)
+    cut = chunk_ends(data)[3]  # IHDR and levels 0-2
+    with pytest.warns(codec.TruncatedFileWarning):
+        partial = codec.decode(data[:cut + 5])
+    np.testing.assert_array_equal(partial, codec.decode(data, level=2))
+    with pytest.raises(codec.TriFormatError, match="truncated"):
+        codec.decode(data[:cut + 5], strict=True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        codec.decode(data)  # a whole file gives no warning
+
+
+def test_streaming_decoder_yields_one_image_per_level():
+    img = smooth(50, 60)
+    data = codec.encode(img, points=500)
+    n_levels = len(codec.read_info(data)["levels"])
+    dec = codec.Decoder()
+    images = []
+    for i in range(0, len(data), 37):
+        images += dec.feed(data[i:i + 37])
+    assert len(images) == n_levels and dec.complete
+    for k, image in enumerate(images):
+        np.testing.assert_array_equal(image, codec.decode(data, level=k))
+
+
+def test_bytes_budget_gives_the_largest_file_that_fits():
+    img = smooth(64, 64, seed=5)
+    data = codec.encode(img, max_bytes=1500)
+    assert len(data) <= 1500
+    n = codec.read_info(data)["points"]
+    res = insertion_order(img, n + 1)
+    bigger = codec.encode(img, points=n + 1)
+    assert len(bigger) > 1500 and len(res.points) == n + 1
+
+
+def test_progressive_levels_grow_geometrically():
+    assert encoder.level_sizes(4, 4) == [4]
+    sizes = encoder.level_sizes(2621, 4)
+    assert sizes[:4] == [4, 4, 8, 16] and sum(sizes) == 2621
+    assert encoder.level_sizes(2, 2) == [2]
+    assert sum(encoder.level_sizes(9, 4)) == 9
+
+
+@pytest.mark.parametrize("shape", [(1, 1), (1, 40), (40, 1), (2, 2), (3, 1)])
+def test_degenerate_shapes_round_trip(shape):
+    img = np.random.default_rng(1).integers(0, 256, shape).astype(np.uint8)
+    out = codec.decode(codec.encode(img, density=1.0))
+    np.testing.assert_array_equal(out, img)
+    out = codec.decode(codec.encode(img, max_error=20))
+    assert np.abs(out.astype(int) - img).max() <= 20
+
+
+def test_constant_and_checkerboard_images():
+    const = np.full((30, 20), 99, np.uint8)
+    data = codec.encode(const, psnr=60)
+    assert codec.read_info(data)["points"] == 4
+    np.testing.assert_array_equal(codec.decode(data), const)
+    board = ((np.indices((16, 16)).sum(axis=0) % 2) * 255).astype(np.uint8)
+    out = codec.decode(codec.encode(board, max_error=0))
+    np.testing.assert_array_equal(out, board)
+
+
+def test_bad_arguments_raise_value_errors():
+    img = smooth(10, 10)
+    with pytest.raises(ValueError, match="dtype"):
+        codec.encode(img.astype(np.complex64))
+    with pytest.raises(ValueError, match="NaN"):
+        codec.encode(np.full((5, 5), np.nan, np.float32))
+    with pytest.raises(ValueError, match="density"):
+        codec.encode(img, density=0)
+    with pytest.raises(ValueError, match="shape"):
+        codec.encode(np.zeros((0, 4), np.uint8))
+    with pytest.raises(ValueError, match="unknown metric"):
+        codec.encode(img, metric="nope")
+    with pytest.raises(ValueError, match="corners"):
+        codec.encode(img, max_bytes=10)
+
+
+def test_header_validation_names_the_problem():
+    good = fmt.Header(10, 10, 1, np.dtype(np.uint8), 0, 0, 1.0, 0.0, [4, 6])
+    fmt.Header.unpack(good.pack())
+    cases = {
+        "size": fmt.Header(0, 10, 1, np.dtype(np.uint8), 0, 0, 1.0, 0.0, [4]),
+        "exceeds": fmt.Header(16384, 16384, 1, np.dtype(np.uint8), 0, 0, 1.0, 0.0, [4]),
+        "channel": fmt.Header(10, 10, 9, np.dtype(np.uint8), 0, 0, 1.0, 0.0, [4]),
+        "step": fmt.Header(10, 10, 1, np.dtype(np.uint8), 0, 0, -1.0, 0.0, [4]),
+        "corners": fmt.Header(10, 10, 1, np.dtype(np.uint8), 0, 0, 1.0, 0.0, [3, 7]),
+        "pixels": fmt.Header(3, 3, 1, np.dtype(np.uint8), 0, 0, 1.0, 0.0, [4, 6]),
+        "YCoCg": fmt.Header(10, 10, 1, np.dtype(np.uint8), 1, 0, 1.0, 0.0, [4]),
+    }
+    for needle, header in cases.items():
+        with pytest.raises(fmt.TriFormatError, match=needle):
+            fmt.Header.unpack(header.pack())
+    bad_version = bytearray(good.pack())
+    bad_version[0] = 9
+    with pytest.raises(fmt.TriFormatError, match="version 9"):
+        fmt.Header.unpack(bytes(bad_version))
+
+
+def test_corrupt_files_raise_tri_format_error():
+    data = bytearray(codec.encode(smooth(30, 30), points=60))
+    with pytest.raises(codec.TriFormatError, match="signature"):
+        codec.decode(b"\x89PNG\r\n\x1a\n" + bytes(data[8:]))
+    flipped = bytearray(data)
+    flipped[40] ^= 0x10
+    with pytest.raises(codec.TriFormatError, match="CRC"):
+        codec.decode(bytes(flipped))
+    with pytest.raises(codec.TriFormatError):
+        codec.decode(bytes(data[:10]))
+    assert isinstance(codec.TriFormatError("x"), ValueError)
+
+
+def test_hostile_counts_are_refused_before_allocating():
+    header = fmt.Header(16000, 16000, 1, np.dtype(np.uint8), 0, 0, 1.0, 0.0, [4])
+    big = fmt.SIGNATURE + fmt.pack_chunk(fmt.CHUNK_HEADER, header.pack())
+    with pytest.raises(codec.TriFormatError, match="exceeds"):
+        codec.decode(big)
+    header = fmt.Header(100, 100, 1, np.dtype(np.uint8), 0, 0, 1.0, 0.0, [4, 1 << 30])
+    with pytest.raises(codec.TriFormatError, match="points for only"):
+        codec.decode(fmt.SIGNATURE + fmt.pack_chunk(fmt.CHUNK_HEADER, header.pack()))
+
+
+def test_prediction_mesh_matches_the_decoded_picture():
+    img = smooth(33, 41, seed=3)
+    res = insertion_order(img, 120)
+    mesh = ProgressiveMesh(41, 33, 1, 120)
+    mesh.add(res.points[:4], res.values[:4])
+    mesh.add(res.points[4:60], res.values[4:60])
+    drawn = mesh.draw()
+    xy = res.points[60:]
+    np.testing.assert_array_equal(mesh.predict(xy)[:, 0], drawn[xy[:, 1], xy[:, 0], 0])
