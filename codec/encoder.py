@@ -2,8 +2,8 @@
 import numpy as np
 import zstandard
 
+from . import delaunay, fit, quantize
 from . import format as fmt
-from . import quantize
 from .mesh import ProgressiveMesh
 from .metrics import METRICS, metric_id
 from .refine import Refiner, default_peak
@@ -158,30 +158,74 @@ def encode(image, *, metric=DEFAULT_METRIC, points=None, density=None, rmse=None
         if refiner.n_points == before:
             break
     res = refiner.result()
+    return _Prefixes(res, coded, image, quantizer, targets, metric_id(metric),
+                     fitted=max_error is None).best(max_bytes)
 
-    def file_for(n):
-        header = fmt.Header(width, height, quantizer.channels, image.dtype,
-                            quantizer.transform, metric_id(metric), quantizer.step,
-                            quantizer.offset, level_sizes(n, n_corners))
-        return write(res.points[:n], res.values[:n], header)
 
-    n = len(res.points)
-    data = file_for(n)
-    if max_bytes is not None and len(data) > max_bytes:
-        lo, hi = n_corners, n  # the largest prefix that fits, by bisection
-        best = file_for(lo)
+class _Prefixes:
+    """Files made of the first n refined points, and the choice of n.
+
+    Vertex values are refitted by least squares for every prefix, unless a max-error
+    bound is asked for (the fit lowers the squared error, not the largest one).
+    """
+
+    def __init__(self, res, coded, image, quantizer, targets, metric, fitted):
+        self.res, self.coded, self.image = res, coded, image
+        self.quantizer, self.targets, self.metric = quantizer, targets, metric
+        self.height, self.width = image.shape[:2]
+        self.n_corners = len(fmt.corners(self.width, self.height))
+        self.fitted = fitted and self.width > 1 and self.height > 1
+
+    def values(self, n):
+        res = self.res
+        if not self.fitted:
+            return res.values[:n]
+        _, triangles = delaunay.triangulate(res.points[self.n_corners:n], self.width,
+                                            self.height)
+        return fit.least_squares_values(res.points[:n], triangles, self.coded, res.values[:n])
+
+    def data(self, n, values):
+        q = self.quantizer
+        header = fmt.Header(self.width, self.height, q.channels, self.image.dtype, q.transform,
+                            self.metric, q.step, q.offset, level_sizes(n, self.n_corners))
+        return write(self.res.points[:n], values, header)
+
+    def meets_targets(self, n, values):
+        decoded = decoded_image(self.res.points[:n], values, self.quantizer, self.width,
+                                self.height)
+        return self.targets.met(self.image, decoded)
+
+    def best(self, max_bytes):
+        n = len(self.res.points)
+        values = self.values(n)
+        if self.fitted and self.targets.any():
+            if not self.meets_targets(n, values):
+                values = self.res.values  # the plain values are known to meet them
+            else:  # the fitted surface meets the targets sooner: the shortest prefix
+                lo, hi = self.n_corners - 1, n
+                while hi - lo > 1:
+                    mid = (lo + hi) // 2
+                    mid_values = self.values(mid)
+                    if self.meets_targets(mid, mid_values):
+                        hi, n, values = mid, mid, mid_values
+                    else:
+                        lo = mid
+        data = self.data(n, values)
+        if max_bytes is None or len(data) <= max_bytes:
+            return data
+        lo, hi = self.n_corners, n  # the largest prefix that fits, by bisection
+        best = self.data(lo, self.values(lo))
         if len(best) > max_bytes:
             raise ValueError(f"even the corners alone need {len(best)} bytes "
                              f"(more than max_bytes={max_bytes})")
         while hi - lo > 1:
             mid = (lo + hi) // 2
-            candidate = file_for(mid)
+            candidate = self.data(mid, self.values(mid))
             if len(candidate) <= max_bytes:
                 lo, best = mid, candidate
             else:
                 hi = mid
-        data = best
-    return data
+        return best
 
 
 __all__ = ["DEFAULT_METRIC", "METRICS", "encode", "level_sizes"]

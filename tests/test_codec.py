@@ -35,9 +35,12 @@ def test_decode_equals_the_encoders_own_rasterization():
     from codec.refine import refine
     res = refine(img, encoder.DEFAULT_METRIC, points=200)
     assert {tuple(p) for p in points} == {tuple(p) for p in res.points}
-    own = quantize.Quantizer(np.dtype(np.uint8), 1, 0, 1.0, 0.0).inverse(
-        codec_raster(res, 64, 64))
+    # the encoder's own picture of its points and fitted values
+    own = encoder.decoded_image(points, values.astype(np.int64),
+                                quantize.choose(img), 64, 64)
     np.testing.assert_array_equal(codec.decode(data), own)
+    plain = quantize.choose(img).inverse(codec_raster(res, 64, 64))
+    assert psnr(codec.decode(data), img, 255) > psnr(plain, img, 255) + 1.0
 
 
 def codec_raster(res, w, h):
@@ -104,13 +107,13 @@ def test_every_level_prefix_equals_encoding_only_those_points():
     img = load_png("moon-64.png")
     data = codec.encode(img, points=300)
     info = codec.read_info(data)
-    points, _, _ = codec.decode_mesh(data)
-    order = insertion_order(img, 300)
+    points, values, _ = codec.decode_mesh(data)  # in file order: level by level
+    values = values.astype(np.int64)
     total = 0
     for k, n in enumerate(info["levels"]):
         total += n
         prefix = codec.decode(data, level=k)
-        alone = codec.decode(encode_points(img, order.points[:total], order.values[:total]))
+        alone = codec.decode(encode_points(img, points[:total], values[:total]))
         np.testing.assert_array_equal(prefix, alone)
     assert total == 300 and len(points) == 300
 
