@@ -2,7 +2,7 @@
 import numpy as np
 import zstandard
 
-from . import delaunay, fit, quantize
+from . import delaunay, fit, quantize, raster
 from . import format as fmt
 from .mesh import ProgressiveMesh
 from .metrics import METRICS, metric_id
@@ -171,18 +171,37 @@ class _Prefixes:
 
     def __init__(self, res, coded, image, quantizer, targets, metric, fitted):
         self.res, self.coded, self.image = res, coded, image
-        self.quantizer, self.targets, self.metric = quantizer, targets, metric
+        self.targets, self.metric = targets, metric
         self.height, self.width = image.shape[:2]
         self.n_corners = len(fmt.corners(self.width, self.height))
         self.fitted = fitted and self.width > 1 and self.height > 1
+        self.factor = 1.0
+        if self.fitted and image.dtype.kind != "f":
+            # integer samples: a coarser value step costs almost nothing against the
+            # mesh's own error (the target's, or what the fitted mesh leaves)
+            rmse = targets.rmse / quantizer.step if targets.rmse is not None else \
+                self._fitted_rmse(len(res.points))
+            self.factor = quantize.value_factor(rmse)
+        self.base = quantizer
+        self.quantizer = quantizer.coarser(self.factor)
+
+    def _fitted_rmse(self, n):
+        points, triangles = self._mesh(n)
+        values = fit.least_squares_values(points, triangles, self.coded, self.res.values[:n])
+        drawn = raster.rasterize(points, values, triangles, self.width, self.height)
+        return float(np.sqrt(np.mean((drawn - self.coded) ** 2)))
+
+    def _mesh(self, n):
+        _, triangles = delaunay.triangulate(self.res.points[self.n_corners:n], self.width,
+                                            self.height)
+        return self.res.points[:n], triangles
 
     def values(self, n):
-        res = self.res
         if not self.fitted:
-            return res.values[:n]
-        _, triangles = delaunay.triangulate(res.points[self.n_corners:n], self.width,
-                                            self.height)
-        return fit.least_squares_values(res.points[:n], triangles, self.coded, res.values[:n])
+            return self.res.values[:n]
+        points, triangles = self._mesh(n)
+        return fit.least_squares_values(points, triangles, self.coded, self.res.values[:n],
+                                        self.factor)
 
     def data(self, n, values):
         q = self.quantizer
@@ -200,7 +219,9 @@ class _Prefixes:
         values = self.values(n)
         if self.fitted and self.targets.any():
             if not self.meets_targets(n, values):
-                values = self.res.values  # the plain values are known to meet them
+                # the plain values are known to meet them
+                self.fitted, self.factor, self.quantizer = False, 1.0, self.base
+                values = self.res.values
             else:  # the fitted surface meets the targets sooner: the shortest prefix
                 lo, hi = self.n_corners - 1, n
                 while hi - lo > 1:

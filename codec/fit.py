@@ -81,7 +81,8 @@ def _conjugate_gradients(tri, blocks, rhs, x, iterations, tolerance):
     return x
 
 
-def least_squares_values(points, triangles, image, start, iterations=500, tolerance=1e-7):
+def least_squares_values(points, triangles, image, start, scale=1.0, iterations=500,
+                         tolerance=1e-7):
     """Vertex values minimising the squared error of the planes, rounded and clipped.
 
     Parameters
@@ -94,11 +95,13 @@ def least_squares_values(points, triangles, image, start, iterations=500, tolera
     start : ndarray, shape (n, channels)
         Initial values (the image at the vertices), also the fallback for a channel
         where the solver fails.
+    scale : float
+        The values are returned in units of ``scale`` coded steps.
 
     Returns
     -------
     ndarray of int64, shape (n, channels)
-        Rounded half up and clipped to each channel's range in ``image``.
+        ``fit / scale`` rounded half up, clipped to each channel's range in ``image``.
     """
     points = np.asarray(points, np.int64)
     tri = np.ascontiguousarray(triangles, np.int64)
@@ -113,6 +116,6 @@ def least_squares_values(points, triangles, image, start, iterations=500, tolera
                                  tolerance)
         if not np.isfinite(x).all():
             x = np.asarray(start[:, ch], np.float64)
-        lo, hi = image[:, :, ch].min(), image[:, :, ch].max()
-        out[:, ch] = np.floor(np.clip(x, np.floor(lo), np.ceil(hi)) + 0.5)
+        lo, hi = image[:, :, ch].min() / scale, image[:, :, ch].max() / scale
+        out[:, ch] = np.floor(np.clip(x / scale, np.floor(lo), np.ceil(hi)) + 0.5)
     return out

@@ -24,29 +24,43 @@ class Quantizer:
     offset: float
 
     def forward(self, image):
-        """Coded values, float64 of shape (h, w, channels) (integers unless float input)."""
+        """Coded values ``(T(v) - offset) / step``, float64 of shape (h, w, channels)."""
         img = as_hwc(image)
         if self.transform == fmt.TRANSFORM_YCOCG_R:
-            return ycocg_forward(img.astype(np.int64)).astype(np.float64)
-        if self.dtype.kind == "f":
-            return (img.astype(np.float64) - self.offset) / self.step
-        return img.astype(np.float64)
+            img = ycocg_forward(img.astype(np.int64))
+        return (img.astype(np.float64) - self.offset) / self.step
 
     def inverse(self, coded):
-        """Decoded samples of ``dtype`` from coded integers (h, w, channels)."""
-        coded = np.asarray(coded, np.int64)
-        if self.transform == fmt.TRANSFORM_YCOCG_R:
-            coded = ycocg_inverse(coded)
+        """Decoded samples of ``dtype`` from coded integers (h, w, channels).
+
+        ``offset + step * value``, rounded half up to integers for integer types, then
+        the inverse colour transform, then clipped to the type's range.
+        """
+        values = self.offset + self.step * np.asarray(coded, np.int64).astype(np.float64)
         if self.dtype.kind == "f":
-            out = (self.offset + self.step * coded.astype(np.float64)).astype(self.dtype)
+            out = values.astype(self.dtype)
         else:
+            values = np.floor(values + 0.5).astype(np.int64)
+            if self.transform == fmt.TRANSFORM_YCOCG_R:
+                values = ycocg_inverse(values)
             info = np.iinfo(self.dtype)
-            if self.step == 1.0 and self.offset == 0.0:
-                values = coded
-            else:
-                values = np.floor(self.offset + self.step * coded + 0.5)
             out = np.clip(values, info.min, info.max).astype(self.dtype)
         return out if self.channels > 1 else out[:, :, 0]
+
+    def coarser(self, factor):
+        """The same quantizer with a step ``factor`` times larger."""
+        return Quantizer(self.dtype, self.channels, self.transform, self.step * factor,
+                         self.offset)
+
+
+def value_factor(rmse):
+    """Step multiple for vertex values when the mesh leaves an RMSE of ``rmse`` steps.
+
+    The largest power of two up to ``rmse / 2``: its rounding noise (step**2 / 12 at
+    most) is then under 1/48 of the mesh's own squared error, about 0.1 dB, while each
+    doubling saves about one bit a value.
+    """
+    return float(2 ** max(0, int(np.floor(np.log2(max(rmse / 2.0, 1.0))))))
 
 
 def as_hwc(image):
