@@ -2,16 +2,13 @@
 import warnings
 
 import numpy as np
-import zstandard
 
+from . import entropy
 from . import format as fmt
 from .format import TriFormatError
 from .mesh import ProgressiveMesh
 from .metrics import METRICS
 from .quantize import Quantizer
-
-_ZSTD_SLICE = 256  # compressed bytes fed at a time, to bound each level's expansion
-
 
 class TruncatedFileWarning(UserWarning):
     """A file ended before its last level; the complete levels were decoded."""
@@ -39,8 +36,6 @@ class Decoder:
         self.level_bytes = []  # chunk sizes of the levels decoded so far
         self.ended = False
         self._mesh = None
-        self._zstd = zstandard.ZstdDecompressor().decompressobj()
-        self._start = 0
 
     @property
     def levels_done(self):
@@ -84,6 +79,7 @@ class Decoder:
             h = self.header
             self._quantizer = Quantizer(h.dtype, h.channels, h.transform, h.step, h.offset)
             self._mesh = ProgressiveMesh(h.width, h.height, h.channels, h.n_points)
+            self._models = entropy.new_models(h.channels)
             return
         if kind == fmt.CHUNK_LEVEL:
             if self.levels_done >= len(self.header.levels):
@@ -103,20 +99,15 @@ class Decoder:
     def _level(self, payload):
         h = self.header
         n = h.levels[self.levels_done]
-        bound = n * (1 + h.channels) * 6  # a token byte and at most 38 extra bits each
-        parts = []
-        size = 0
-        try:
-            for i in range(0, len(payload), _ZSTD_SLICE):
-                part = self._zstd.decompress(payload[i:i + _ZSTD_SLICE])
-                size += len(part)
-                if size > bound:
-                    raise TriFormatError("level data expands beyond its point count")
-                parts.append(part)
-        except zstandard.ZstdError as exc:
-            raise TriFormatError(f"level {self.levels_done} is corrupt: {exc}") from None
-        indices, residuals = fmt.unpack_level(b"".join(parts), n, h.channels,
-                                              h.width * h.height)
+        n_pixels = h.width * h.height
+        coded = entropy.decode_level(payload, self._models, n, h.channels, n_pixels)
+        if coded is None:
+            raise TriFormatError(f"level {self.levels_done} is corrupt")
+        gaps, values_u = coded
+        indices = np.cumsum(gaps + 1) - 1
+        if indices[-1] >= n_pixels:
+            raise TriFormatError(f"level {self.levels_done}: point position outside the image")
+        residuals = fmt.unzigzag(values_u)
         xy = np.stack([indices % h.width, indices // h.width], axis=1)
         values = self._mesh.predict(xy) + residuals
         if np.abs(values).max(initial=0) >= fmt.MAX_CODED:

@@ -1,15 +1,13 @@
 """Image -> .tri bytes: quantize, refine, check the decoded result, write the levels."""
 import numpy as np
-import zstandard
 
-from . import delaunay, fit, quantize, raster
+from . import delaunay, entropy, fit, quantize, raster
 from . import format as fmt
 from .mesh import ProgressiveMesh
 from .metrics import METRICS, metric_id
 from .refine import Refiner, default_peak
 
 DEFAULT_METRIC = "AVSS"
-ZSTD_LEVEL = 19
 LEVEL_GROWTH = 2.0
 
 
@@ -33,21 +31,17 @@ def level_sizes(n_points, n_corners, growth=LEVEL_GROWTH):
 def write(points, values, header):
     """Bytes of a .tri file for points in insertion order (corners first)."""
     out = [fmt.SIGNATURE, fmt.pack_chunk(fmt.CHUNK_HEADER, header.pack())]
-    compressor = zstandard.ZstdCompressor(level=ZSTD_LEVEL).compressobj()
+    models = entropy.new_models(header.channels)
     mesh = ProgressiveMesh(header.width, header.height, header.channels, len(points))
     start = 0
     for size in header.levels:
         xy, vals = points[start:start + size], values[start:start + size]
-        order = np.argsort(xy[:, 1] * header.width + xy[:, 0], kind="stable")
-        xy, vals = xy[order], vals[order]
-        residuals = vals - mesh.predict(xy)
-        data = fmt.pack_level(xy[:, 1] * header.width + xy[:, 0], residuals)
-        # A zstd block per sub-stream (position tokens, value tokens, extra bits) gives
-        # each its own entropy tables; only the flush at the level's end is required.
-        cuts = [0, size, size * (1 + header.channels), len(data)]
-        payload = b"".join(
-            compressor.compress(data[a:b]) + compressor.flush(zstandard.COMPRESSOBJ_FLUSH_BLOCK)
-            for a, b in zip(cuts, cuts[1:]) if b > a)
+        indices = xy[:, 1] * header.width + xy[:, 0]
+        order = np.argsort(indices, kind="stable")
+        xy, vals, indices = xy[order], vals[order], indices[order]
+        gaps = np.diff(indices, prepend=-1) - 1
+        residuals = fmt.zigzag(vals - mesh.predict(xy))
+        payload = entropy.encode_level(gaps, residuals, models)
         out.append(fmt.pack_chunk(fmt.CHUNK_LEVEL, payload))
         mesh.add(xy, vals)
         start += size

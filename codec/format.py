@@ -9,7 +9,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._jit import jit
 from .delaunay import MAX_SIDE
 
 
@@ -18,7 +17,7 @@ class TriFormatError(ValueError):
 
 
 SIGNATURE = b"\x89TRI\r\n\x1a\n"
-VERSION = 1
+VERSION = 2
 
 CHUNK_HEADER = b"IHDR"
 CHUNK_LEVEL = b"LEVL"
@@ -161,16 +160,8 @@ def read_chunk(data, pos):
     return kind, payload, end + _CRC.size
 
 
-# ---- integer coding of one level ------------------------------------------------
-# A non-negative integer u is a token byte plus extra bits: u < 16 is its own token;
-# otherwise with b = bit length of u, token = 16 + 2*(b-5) + (bit b-2 of u), followed by
-# the b-2 low bits of u, most significant first.
-
-TOKEN_DIRECT = 16
-MAX_TOKEN = TOKEN_DIRECT + 2 * (40 - 5) + 1  # values below 2**40
-
-
 def zigzag(v):
+    """Signed -> unsigned: 0, -1, 1, -2, ... -> 0, 1, 2, 3, ..."""
     v = np.asarray(v, np.int64)
     return np.where(v >= 0, 2 * v, -2 * v - 1)
 
@@ -178,103 +169,3 @@ def zigzag(v):
 def unzigzag(u):
     u = np.asarray(u, np.int64)
     return np.where(u & 1, -(u >> 1) - 1, u >> 1)
-
-
-@jit
-def _bit_length(v):
-    b = 0
-    while v >> b:
-        b += 1
-    return b
-
-
-@jit
-def _tokens(u, tokens, extra, nbits):
-    total = 0
-    for i in range(u.shape[0]):
-        v = u[i]
-        if v < TOKEN_DIRECT:
-            tokens[i] = v
-            nbits[i] = 0
-            extra[i] = 0
-        else:
-            b = _bit_length(v)
-            tokens[i] = TOKEN_DIRECT + 2 * (b - 5) + ((v >> (b - 2)) & 1)
-            nbits[i] = b - 2
-            extra[i] = v & ((np.int64(1) << (b - 2)) - 1)
-        total += nbits[i]
-    return total
-
-
-@jit
-def _pack_bits(extra, nbits, total):
-    out = np.zeros((total + 7) // 8, np.uint8)
-    pos = 0
-    for i in range(extra.shape[0]):
-        for k in range(nbits[i] - 1, -1, -1):
-            if (extra[i] >> k) & 1:
-                out[pos >> 3] |= np.uint8(0x80 >> (pos & 7))
-            pos += 1
-    return out
-
-
-@jit
-def _untokens(tokens, bits, out):
-    """Decode ``tokens`` with extra bits from ``bits``; returns bits used or -1 if short."""
-    pos = 0
-    limit = bits.shape[0] * 8
-    for i in range(tokens.shape[0]):
-        t = np.int64(tokens[i])
-        if t < TOKEN_DIRECT:
-            out[i] = t
-            continue
-        b = (t - TOKEN_DIRECT) // 2 + 5
-        v = np.int64(2 | ((t - TOKEN_DIRECT) & 1))
-        for _ in range(b - 2):
-            if pos >= limit:
-                return -1
-            v = (v << 1) | ((bits[pos >> 3] >> (7 - (pos & 7))) & 1)
-            pos += 1
-        out[i] = v
-    return pos
-
-
-def pack_level(indices, residuals):
-    """Bytes of one level: position tokens, value tokens, then all extra bits.
-
-    ``indices`` are the level's pixel indices ``y * width + x`` in ascending order, coded
-    as gaps ``index - previous - 1`` (previous = -1 at the start); ``residuals`` (n,
-    channels) are the vertex values minus their prediction, zigzag coded, point by point.
-    """
-    indices = np.asarray(indices, np.int64)
-    gaps = np.diff(indices, prepend=-1) - 1
-    u = np.concatenate([gaps, zigzag(np.asarray(residuals, np.int64).ravel())])
-    if len(u) and (u.min() < 0 or u.max() >= 1 << 40):
-        raise ValueError("level values out of the codable range")
-    tokens = np.empty(len(u), np.uint8)
-    extra = np.empty(len(u), np.int64)
-    nbits = np.empty(len(u), np.int64)
-    total = _tokens(u, tokens, extra, nbits)
-    return tokens.tobytes() + _pack_bits(extra, nbits, total).tobytes()
-
-
-def unpack_level(data, n, channels, n_pixels):
-    """Inverse of `pack_level`: ``(indices, residuals)``; `TriFormatError` if malformed."""
-    n_tokens = n * (1 + channels)
-    if len(data) < n_tokens:
-        raise TriFormatError("level data is shorter than its token count")
-    tokens = np.frombuffer(data, np.uint8, n_tokens)
-    if tokens.size and tokens.max() > MAX_TOKEN:
-        raise TriFormatError("invalid token in level data")
-    bits = np.frombuffer(data, np.uint8, offset=n_tokens)
-    u = np.empty(n_tokens, np.int64)
-    used = _untokens(tokens, bits, u)
-    if used < 0 or (used + 7) // 8 != len(bits):
-        raise TriFormatError("level data length does not match its tokens")
-    if n and u[:n].max() >= n_pixels:
-        raise TriFormatError("point position outside the image")
-    indices = np.cumsum(u[:n] + 1) - 1
-    if n and indices[-1] >= n_pixels:
-        raise TriFormatError("point position outside the image")
-    residuals = unzigzag(u[n:]).reshape(n, channels)
-    return indices, residuals

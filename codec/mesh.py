@@ -83,3 +83,4 @@ class ProgressiveMesh:
         if self.line:
             return np.zeros((0, 3), np.int32)
         return delaunay.mesh_triangles(self.mesh)
+
