@@ -7,7 +7,7 @@ from .mesh import ProgressiveMesh
 from .metrics import METRICS, metric_id
 from .refine import Refiner, default_peak
 
-DEFAULT_METRIC = "AVSS"
+DEFAULT_METRIC = "SVS"  # best or near-best PSNR at 0.1 bpp on camera, astronaut, coffee, moon
 LEVEL_GROWTH = 2.0
 
 
