@@ -8,7 +8,7 @@ from .metrics import METRICS, metric_id
 from .refine import Refiner, default_peak
 
 DEFAULT_METRIC = "SVS"  # best or near-best PSNR at 0.1 bpp on camera, astronaut, coffee, moon
-LEVEL_GROWTH = 2.0
+LEVEL_GROWTH = 8.0  # x2 levels cost 20% more bytes on camera at 1%, x4 10%, x8 4.6%
 
 
 def level_sizes(n_points, n_corners, growth=LEVEL_GROWTH):

@@ -178,8 +178,9 @@ def test_bytes_budget_gives_the_largest_file_that_fits():
 
 def test_progressive_levels_grow_geometrically():
     assert encoder.level_sizes(4, 4) == [4]
-    sizes = encoder.level_sizes(2621, 4)
+    sizes = encoder.level_sizes(2621, 4, growth=2.0)
     assert sizes[:4] == [4, 4, 8, 16] and sum(sizes) == 2621
+    assert encoder.level_sizes(2621, 4) == [4, 28, 224, 2365]  # x8, small tail folded
     assert encoder.level_sizes(2, 2) == [2]
     assert sum(encoder.level_sizes(9, 4)) == 9
 
