@@ -56,11 +56,13 @@ class Quantizer:
 def value_factor(rmse):
     """Step multiple for vertex values when the mesh leaves an RMSE of ``rmse`` steps.
 
-    The largest power of two up to ``rmse / 2``: its rounding noise (step**2 / 12 at
-    most) is then under 1/48 of the mesh's own squared error, about 0.1 dB, while each
-    doubling saves about one bit a value.
+    The largest power of two up to ``rmse``. Rounding a vertex costs at most
+    ``step**2 / 12`` of squared error, and less inside triangles, which average their
+    vertices' rounding; each doubling saves about a bit a value. Measured at 0.05 and
+    0.1 bpp on camera, astronaut, coffee and moon: up to ``rmse`` beats ``rmse / 2`` by
+    0.05-0.3 dB and ``2 * rmse`` by 0.1-0.4 dB.
     """
-    return float(2 ** max(0, int(np.floor(np.log2(max(rmse / 2.0, 1.0))))))
+    return float(2 ** max(0, int(np.floor(np.log2(max(rmse, 1.0))))))
 
 
 def as_hwc(image):
