@@ -36,11 +36,15 @@ class Quantizer:
         ``offset + step * value``, rounded half up to integers for integer types, then
         the inverse colour transform, then clipped to the type's range.
         """
-        values = self.offset + self.step * np.asarray(coded, np.int64).astype(np.float64)
+        coded = np.asarray(coded, np.int64)
         if self.dtype.kind == "f":
-            out = values.astype(self.dtype)
+            out = (self.offset + self.step * coded.astype(np.float64)).astype(self.dtype)
         else:
-            values = np.floor(values + 0.5).astype(np.int64)
+            if (self.step.is_integer() and self.offset.is_integer() and self.step < 2 ** 31
+                    and abs(self.offset) < 2 ** 31):  # exact in int64, no floats
+                values = coded * int(self.step) + int(self.offset)
+            else:
+                values = np.floor(self.offset + self.step * coded + 0.5).astype(np.int64)
             if self.transform == fmt.TRANSFORM_YCOCG_R:
                 values = ycocg_inverse(values)
             info = np.iinfo(self.dtype)

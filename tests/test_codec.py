@@ -35,9 +35,10 @@ def test_decode_equals_the_encoders_own_rasterization():
     from codec.refine import refine
     res = refine(img, encoder.DEFAULT_METRIC, points=200)
     assert {tuple(p) for p in points} == {tuple(p) for p in res.points}
-    # the encoder's own picture of its points and fitted values
-    own = encoder.decoded_image(points, values.astype(np.int64),
-                                quantize.choose(img), 64, 64)
+    # the encoder's own picture of its points and fitted values (in value steps)
+    step = codec.read_info(data)["step"]
+    coded = np.round(values.astype(np.float64) / step).astype(np.int64)
+    own = encoder.decoded_image(points, coded, quantize.choose(img).coarser(step), 64, 64)
     np.testing.assert_array_equal(codec.decode(data), own)
     plain = quantize.choose(img).inverse(codec_raster(res, 64, 64))
     assert psnr(codec.decode(data), img, 255) > psnr(plain, img, 255) + 1.0
@@ -108,12 +109,13 @@ def test_every_level_prefix_equals_encoding_only_those_points():
     data = codec.encode(img, points=300)
     info = codec.read_info(data)
     points, values, _ = codec.decode_mesh(data)  # in file order: level by level
-    values = values.astype(np.int64)
+    step = info["step"]
+    values = np.round(values.astype(np.float64) / step).astype(np.int64)
     total = 0
     for k, n in enumerate(info["levels"]):
         total += n
         prefix = codec.decode(data, level=k)
-        alone = codec.decode(encode_points(img, points[:total], values[:total]))
+        alone = codec.decode(encode_points(img, points[:total], values[:total], step))
         np.testing.assert_array_equal(prefix, alone)
     assert total == 300 and len(points) == 300
 
@@ -123,9 +125,9 @@ def insertion_order(img, n):
     return refine(img, encoder.DEFAULT_METRIC, points=n)
 
 
-def encode_points(img, points, values):
+def encode_points(img, points, values, step):
     """A file holding exactly these points, in one level after the corners."""
-    header = fmt.Header(img.shape[1], img.shape[0], 1, img.dtype, 0, 0, 1.0, 0.0,
+    header = fmt.Header(img.shape[1], img.shape[0], 1, img.dtype, 0, 0, step, 0.0,
                         [4, len(points) - 4] if len(points) > 4 else [4])
     return encoder.write(points, values, header)
 
