@@ -62,7 +62,8 @@ def _encode_file(src, dst, options, show_progress):
 @click.option("-o", "--output", required=True,
               help="Output .tri file, '-' for stdout, or a folder for several inputs.")
 @click.option("--metric", type=click.Choice(METRICS, case_sensitive=False),
-              default=encoder.DEFAULT_METRIC, show_default=True, help="Refinement metric.")
+              help=f"Refinement metric [default: {encoder.DEFAULT_METRIC}, or "
+                   f"{encoder.BOUNDED_METRIC} with --max-error].")
 @click.option("--points", type=click.IntRange(min=1), help="Point budget (corners included).")
 @click.option("--density", type=click.FloatRange(0, 1, min_open=True),
               help="Point budget as a fraction of the pixels.")

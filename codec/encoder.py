@@ -8,6 +8,8 @@ from .metrics import METRICS, metric_id
 from .refine import Refiner, default_peak
 
 DEFAULT_METRIC = "SVS"  # best or near-best PSNR at 0.1 bpp on camera, astronaut, coffee, moon
+BOUNDED_METRIC = "MAE"  # for max-error bounds: 1.5x fewer points than SVS on the DEM at E=20
+MIN_BITS_PER_POINT = 6  # no file here has cost less: bounds the points a byte budget buys
 LEVEL_GROWTH = 8.0  # x2 levels cost 20% more bytes on camera at 1%, x4 10%, x8 4.6%
 
 
@@ -91,7 +93,7 @@ def _validate(points, density, rmse, psnr, max_error, max_bytes):
         raise ValueError(f"density must be in (0, 1], got {density}")
 
 
-def encode(image, *, metric=DEFAULT_METRIC, points=None, density=None, rmse=None, psnr=None,
+def encode(image, *, metric=None, points=None, density=None, rmse=None, psnr=None,
            max_error=None, max_bytes=None, progress=None):
     """Encode an image or elevation grid as .tri bytes.
 
@@ -100,8 +102,9 @@ def encode(image, *, metric=DEFAULT_METRIC, points=None, density=None, rmse=None
     image : ndarray, shape (h, w) or (h, w, channels)
         uint8, uint16, int16, float32 or float64 samples; 3-channel integer images are
         coded in YCoCg-R.
-    metric : str
-        Refinement metric, one of `codec.METRICS`.
+    metric : str, optional
+        Refinement metric, one of `codec.METRICS`; by default `DEFAULT_METRIC`, or
+        `BOUNDED_METRIC` when ``max_error`` is given.
     points, density : int, float, optional
         Point budget (corners included) or the fraction of the pixels.
     rmse, psnr, max_error : float, optional
@@ -132,7 +135,9 @@ def encode(image, *, metric=DEFAULT_METRIC, points=None, density=None, rmse=None
         budget = max(1, int(round(0.01 * n_pixels)))
     budget = max(budget, n_corners)
     if max_bytes is not None and points is None and density is None:
-        budget = min(budget, max(n_corners, int(max_bytes)))  # over 8 bits a point
+        budget = min(budget, max(n_corners, int(max_bytes) * 8 // MIN_BITS_PER_POINT))
+    if metric is None:
+        metric = BOUNDED_METRIC if max_error is not None else DEFAULT_METRIC
 
     refiner = Refiner(coded, metric)
     # Coded-domain targets steer the refinement; the decoded image is then checked and
