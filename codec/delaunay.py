@@ -15,7 +15,7 @@ from collections import namedtuple
 
 import numpy as np
 
-from ._jit import jit
+from ._jit import jit, jit_noalloc
 
 MAX_SIDE = 16384
 """Largest image side for which int64 incircle determinants are exact (about 2**60)."""
@@ -29,13 +29,13 @@ DUPLICATE = 1
 OUTSIDE = 2
 
 
-@jit
+@jit_noalloc
 def orient2d(ax, ay, bx, by, cx, cy):
     """Twice the signed area of ``abc``: positive when ``c`` is left of ``a -> b``."""
     return (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
 
 
-@jit
+@jit_noalloc
 def incircle(ax, ay, bx, by, cx, cy, dx, dy):
     """Exact lifted determinant: positive when ``d`` is inside the circle of ``abc``."""
     adx = ax - dx
@@ -52,13 +52,13 @@ def incircle(ax, ay, bx, by, cx, cy, dx, dy):
             + alift * (bdx * cdy - cdx * bdy))
 
 
-@jit
+@jit_noalloc
 def _later(ax, ay, bx, by):
     """Raster order: is ``a`` after ``b`` (larger y, then larger x)?"""
     return ay > by or (ay == by and ax > bx)
 
 
-@jit
+@jit_noalloc
 def in_circle(ax, ay, bx, by, cx, cy, dx, dy):
     """Is ``d`` inside the circle of the positively oriented ``abc``, ties perturbed?
 
@@ -85,14 +85,14 @@ def in_circle(ax, ay, bx, by, cx, cy, dx, dy):
     return False  # lifting d moves it outside
 
 
-@jit
+@jit_noalloc
 def _link(half, e, f):
     half[e] = f
     if f >= 0:
         half[f] = e
 
 
-@jit
+@jit_noalloc
 def _set_triangle(tri, half, t, a, b, c, ha, hb, hc):
     tri[3 * t] = a
     tri[3 * t + 1] = b
@@ -102,7 +102,7 @@ def _set_triangle(tri, half, t, a, b, c, ha, hb, hc):
     _link(half, 3 * t + 2, hc)
 
 
-@jit
+@jit_noalloc
 def _mark(t, dirty, is_dirty, n_dirty):
     """Remember that triangle ``t`` changed; returns the new dirty count."""
     if is_dirty.shape[0] > 0 and not is_dirty[t]:
@@ -112,7 +112,7 @@ def _mark(t, dirty, is_dirty, n_dirty):
     return n_dirty
 
 
-@jit
+@jit_noalloc
 def legalize(mesh, stack, n_stack, dirty, is_dirty, n_dirty):
     """Lawson flips from the half-edges on ``stack`` (each opposite the new point)."""
     tri, half, px, py = mesh.tri, mesh.half, mesh.px, mesh.py
@@ -148,7 +148,7 @@ def legalize(mesh, stack, n_stack, dirty, is_dirty, n_dirty):
     return n_dirty
 
 
-@jit
+@jit_noalloc
 def insert(mesh, p, t, stack, dirty, is_dirty, n_dirty):
     """Insert point ``p`` into triangle ``t``, which contains it (inside or on an edge).
 
@@ -216,7 +216,7 @@ def insert(mesh, p, t, stack, dirty, is_dirty, n_dirty):
     return legalize(mesh, stack, n_stack, dirty, is_dirty, n_dirty)
 
 
-@jit
+@jit_noalloc
 def locate(mesh, x, y, t):
     """Walk from triangle ``t`` to one that contains ``(x, y)``; -1 if it is outside."""
     tri, half, px, py = mesh.tri, mesh.half, mesh.px, mesh.py

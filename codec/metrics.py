@@ -15,8 +15,8 @@ and ``e**2`` its square. Readings (see ``format_spec/tri-format.md``):
 """
 import numpy as np
 
-from ._jit import jit, jit_inline
-from .raster import plane_step
+from ._jit import jit_inline, jit_noalloc
+from .raster import pixel_step
 
 METRICS = ("MAE", "AVS", "SVS", "LMAE", "LAVS", "MAEA", "MAES", "AVSS", "SVSAS", "JC",
            "CZD", "SVSAM")
@@ -41,6 +41,19 @@ def uses_curvature(metric):
 
 
 @jit_inline
+def _sample(metric, fv, gv, e2, czdsum, sumf, match):
+    """One channel of one pixel: its error, and the running per-pixel terms updated."""
+    e = fv - gv
+    if abs(e) > 0.5:
+        match = False
+    if metric == CZD and fv + gv != 0:
+        czdsum += 1.0 - 2.0 * min(fv, gv) / (fv + gv)
+    if metric == SVSAM:
+        sumf += fv
+    return e, e2 + e * e, czdsum, sumf, match
+
+
+@jit_inline
 def scan_span(f, curv, metric, y, lo, hi, g, r, dg, dr, den, stats, skip, best, cand):
     """Add pixels ``lo..hi`` of row ``y`` to ``stats``; returns the best ``(key, pixel)``.
 
@@ -50,6 +63,8 @@ def scan_span(f, curv, metric, y, lo, hi, g, r, dg, dr, den, stats, skip, best, 
     """
     channels = g.shape[0]
     width = f.shape[1]
+    # Channel 0 lives in locals so the compiler can keep it in registers.
+    g0, r0, dg0, dr0 = g[0], r[0], dg[0], dr[0]
     n = 0.0
     sumabs = 0.0
     sse = 0.0
@@ -61,25 +76,13 @@ def scan_span(f, curv, metric, y, lo, hi, g, r, dg, dr, den, stats, skip, best, 
     maxabs = stats[MAXABS]
     maxabsk = stats[MAXABSK]
     for x in range(lo, hi + 1):
-        e2 = 0.0
-        a = 0.0
-        match = True
-        for c in range(channels):
-            fv = f[y, x, c]
-            gv = g[c]
-            e = fv - gv
-            e2 += e * e
-            if c == 0:
-                sum0 += e
-            else:
-                stats[SUM + c] += e
-            if abs(e) > 0.5:
-                match = False
-            if metric == CZD and fv + gv != 0:
-                czdsum += 1.0 - 2.0 * min(fv, gv) / (fv + gv)
-            if metric == SVSAM:
-                sumf += fv
-        a = np.sqrt(e2) if channels > 1 else abs(f[y, x, 0] - g[0])
+        e, e2, czdsum, sumf, match = _sample(metric, f[y, x, 0], g0, 0.0, czdsum, sumf, True)
+        sum0 += e
+        for c in range(1, channels):
+            e, e2, czdsum, sumf, match = _sample(metric, f[y, x, c], g[c], e2, czdsum, sumf,
+                                                 match)
+            stats[SUM + c] += e
+        a = np.sqrt(e2) if channels > 1 else abs(f[y, x, 0] - g0)
         n += 1.0
         sse += e2
         sumabs += a
@@ -99,7 +102,10 @@ def scan_span(f, curv, metric, y, lo, hi, g, r, dg, dr, den, stats, skip, best, 
                     vertex = True
             if not vertex:
                 best, cand = a, y * width + x
-        plane_step(g, r, dg, dr, den)
+        g0, r0 = pixel_step(g0, r0, dg0, dr0, den)
+        for c in range(1, channels):
+            g[c], r[c] = pixel_step(g[c], r[c], dg[c], dr[c], den)
+    g[0], r[0] = g0, r0
     stats[SUM] += sum0
     stats[COUNT] += n
     stats[SUMABS] += sumabs
@@ -113,7 +119,7 @@ def scan_span(f, curv, metric, y, lo, hi, g, r, dg, dr, den, stats, skip, best, 
     return best, cand
 
 
-@jit
+@jit_noalloc
 def _sigma(stats, n):
     var = stats[SSE] / n
     for c in range(SUM, stats.shape[0]):
@@ -122,7 +128,7 @@ def _sigma(stats, n):
     return np.sqrt(max(var, 0.0))
 
 
-@jit
+@jit_noalloc
 def score(metric, stats):
     """Metric value of a triangle from its statistics."""
     n = stats[COUNT]

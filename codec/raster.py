@@ -18,40 +18,56 @@ segments, drawn with the same rounding (`rasterize_line`).
 """
 import numpy as np
 
-from ._jit import jit, jit_inline
+from ._jit import jit, jit_inline, jit_noalloc
 from .delaunay import locate
 
 _NONE = np.int64(1) << 40  # beyond any image side: an unbounded span end
 
 
-@jit
+@jit_inline
+def _crossing(ax, ay, bx, by, y):
+    """Where edge ``a -> b`` (not horizontal) crosses row ``y``, and its move per row.
+
+    The crossing is ``x + rem / m`` with ``m = |dy|`` and ``0 <= rem < m``; one row down
+    it moves by ``step + step_rem / m``. Returns ``(x, rem, m, step, step_rem)``.
+    """
+    dy = by - ay
+    s = bx - ax if dy > 0 else ax - bx
+    m = abs(dy)
+    num = s * (y - ay)
+    q = num // m
+    step = s // m
+    return ax + q, num - q * m, m, step, s - step * m
+
+
+@jit_inline
+def _flat_bound(dx, ay, y, height):
+    """The x range of row ``y`` on the inner side of a horizontal edge: all or nothing."""
+    v = dx * (y - ay)
+    if v > 0 or (v == 0 and (dx > 0) == (y < height - 1)):
+        return -_NONE, _NONE
+    return _NONE, -_NONE
+
+
+@jit_inline
+def _cross_bound(dy, x, rem, width):
+    """The x range on the inner side of an edge that crosses the row at ``x + rem / |dy|``."""
+    exact = rem == 0 and x != width - 1
+    if dy < 0:  # inner side is right of the crossing
+        return (x if exact else x + 1), _NONE
+    return -_NONE, (x - 1 if exact else x)
+
+
+@jit_noalloc
 def _edge_span(ax, ay, bx, by, y, width, height):
     """The x range ``[lo, hi]`` of row ``y`` on the inner side of edge ``a -> b``."""
-    dx = bx - ax
-    dy = by - ay
-    if dy == 0:
-        v = dx * (y - ay)
-        if v > 0 or (v == 0 and (dx > 0) == (y < height - 1)):
-            return -_NONE, _NONE
-        return _NONE, -_NONE
-    if dy < 0:  # inner side is x > ax + num / m
-        m = -dy
-        num = -dx * (y - ay)
-        q = num // m
-        x0 = ax + q
-        if q * m == num and x0 != width - 1:
-            return x0, _NONE
-        return x0 + 1, _NONE
-    m = dy  # inner side is x < ax + num / m
-    num = dx * (y - ay)
-    q = num // m
-    x0 = ax + q
-    if q * m == num and x0 != width - 1:
-        return -_NONE, x0 - 1
-    return -_NONE, x0
+    if by == ay:
+        return _flat_bound(bx - ax, ay, y, height)
+    x, rem, _, _, _ = _crossing(ax, ay, bx, by, y)
+    return _cross_bound(by - ay, x, rem, width)
 
 
-@jit
+@jit_noalloc
 def row_span(x0, y0, x1, y1, x2, y2, y, width, height):
     """Pixels ``lo..hi`` of row ``y`` owned by triangle ``(v0, v1, v2)`` (empty if lo > hi)."""
     lo0, hi0 = _edge_span(x0, y0, x1, y1, y, width, height)
@@ -60,45 +76,139 @@ def row_span(x0, y0, x1, y1, x2, y2, y, width, height):
     return max(lo0, lo1, lo2, 0), min(hi0, hi1, hi2, width - 1)
 
 
-@jit
+# Walking a triangle row by row: the edge crossings are stepped exactly by integer
+# additions, so a row costs no division but its plane start (see `plane_at`).
+EDGE_FIELDS = 6
+"""Per walked edge: dy, then x, rem, m, step, step_rem of `_crossing` (dx, ay if flat)."""
+
+
+@jit_inline
+def _walk_edge(edges, i, ax, ay, bx, by, y):
+    edges[i, 0] = by - ay
+    if by == ay:
+        edges[i, 1], edges[i, 2] = bx - ax, ay
+    else:
+        x, rem, m, step, step_rem = _crossing(ax, ay, bx, by, y)
+        edges[i, 1], edges[i, 2], edges[i, 3], edges[i, 4], edges[i, 5] = x, rem, m, step, step_rem
+
+
+@jit_inline
+def walk_start(x0, y0, x1, y1, x2, y2, y, edges):
+    """Start walking the edges of triangle ``(v0, v1, v2)`` at row ``y``.
+
+    ``edges`` is scratch of shape (3, `EDGE_FIELDS`); `walk_span` then gives the row's
+    `row_span` and `walk_next` moves to the next row.
+    """
+    _walk_edge(edges, 0, x0, y0, x1, y1, y)
+    _walk_edge(edges, 1, x1, y1, x2, y2, y)
+    _walk_edge(edges, 2, x2, y2, x0, y0, y)
+
+
+@jit_inline
+def walk_span(edges, y, width, height):
+    """`row_span` of the walked triangle at its current row ``y``."""
+    lo, hi = 0, width - 1
+    for i in range(3):
+        if edges[i, 0] == 0:
+            a, b = _flat_bound(edges[i, 1], edges[i, 2], y, height)
+        else:
+            a, b = _cross_bound(edges[i, 0], edges[i, 1], edges[i, 2], width)
+        lo, hi = max(lo, a), min(hi, b)
+    return lo, hi
+
+
+@jit_inline
+def walk_next(edges):
+    """Move the walked edges one row down."""
+    for i in range(3):
+        if edges[i, 0] != 0:
+            edges[i, 1] += edges[i, 4]
+            edges[i, 2] += edges[i, 5]
+            if edges[i, 2] >= edges[i, 3]:
+                edges[i, 2] -= edges[i, 3]
+                edges[i, 1] += 1
+
+
+@jit_inline
+def _plane_coefs(x0, y0, x1, y1, x2, y2, d, z0, z1, z2):
+    """The numerator of the module notes as ``a*x + b*y + c`` (``d = D``).
+
+    Exact modulo 2**64 like every int64 formula, so it agrees with the direct sum.
+    """
+    a = -2 * (z0 * (y2 - y1) + z1 * (y0 - y2) + z2 * (y1 - y0))
+    b = 2 * (z0 * (x2 - x1) + z1 * (x0 - x2) + z2 * (x1 - x0))
+    w0 = (y2 - y1) * x1 - (x2 - x1) * y1
+    w1 = (y0 - y2) * x2 - (x0 - x2) * y2
+    return a, b, 2 * (z0 * w0 + z1 * w1 + z2 * (d - w0 - w1)) + d
+
+
+@jit_inline
+def _divmod(n, den):
+    q = n // den
+    return q, n - q * den
+
+
+@jit_noalloc
 def plane_start(x0, y0, x1, y1, x2, y2, z, x, y, q, r, dq, dr):
     """Set quotient ``q``, remainder ``r`` and their per-pixel steps at ``(x, y)``.
 
     ``z`` holds the vertex values, shape (3, channels); returns the divisor ``2*D``.
     """
     d = (x1 - x0) * (y2 - y0) - (y1 - y0) * (x2 - x0)
-    w0 = (x2 - x1) * (y - y1) - (y2 - y1) * (x - x1)
-    w1 = (x0 - x2) * (y - y2) - (y0 - y2) * (x - x2)
-    w2 = d - w0 - w1
     den = 2 * d
     for c in range(z.shape[1]):
-        num = 2 * (z[0, c] * w0 + z[1, c] * w1 + z[2, c] * w2) + d
-        step = -2 * (z[0, c] * (y2 - y1) + z[1, c] * (y0 - y2) + z[2, c] * (y1 - y0))
-        q[c] = num // den
-        r[c] = num - q[c] * den
-        dq[c] = step // den
-        dr[c] = step - dq[c] * den
+        a, b, k = _plane_coefs(x0, y0, x1, y1, x2, y2, d, z[0, c], z[1, c], z[2, c])
+        q[c], r[c] = _divmod(a * x + b * y + k, den)
+        dq[c], dr[c] = _divmod(a, den)
     return den
+
+
+@jit_inline
+def plane_setup(x0, y0, x1, y1, x2, y2, z, coefs, dq, dr):
+    """Prepare `plane_at` for a triangle; returns the divisor ``2*D``.
+
+    ``coefs`` (3, channels) receives each channel's numerator coefficients, ``dq``,
+    ``dr`` the per-pixel steps of `plane_start`.
+    """
+    d = (x1 - x0) * (y2 - y0) - (y1 - y0) * (x2 - x0)
+    den = 2 * d
+    for c in range(z.shape[1]):
+        a, b, k = _plane_coefs(x0, y0, x1, y1, x2, y2, d, z[0, c], z[1, c], z[2, c])
+        coefs[0, c], coefs[1, c], coefs[2, c] = a, b, k
+        dq[c], dr[c] = _divmod(a, den)
+    return den
+
+
+@jit_inline
+def plane_at(coefs, den, x, y, q, r):
+    """`plane_start`'s ``q`` and ``r`` at ``(x, y)`` from `plane_setup`'s ``coefs``."""
+    for c in range(q.shape[0]):
+        q[c], r[c] = _divmod(coefs[0, c] * x + coefs[1, c] * y + coefs[2, c], den)
+
+
+@jit_inline
+def pixel_step(q, r, dq, dr, den):
+    """One pixel right for one channel: the new ``(q, r)``."""
+    q += dq
+    r += dr
+    if r >= den:
+        return q + 1, r - den
+    return q, r
 
 
 @jit_inline
 def plane_step(q, r, dq, dr, den):
     """Advance the plane values one pixel to the right."""
     for c in range(q.shape[0]):
-        q[c] += dq[c]
-        r[c] += dr[c]
-        if r[c] >= den:
-            r[c] -= den
-            q[c] += 1
+        q[c], r[c] = pixel_step(q[c], r[c], dq[c], dr[c], den)
 
 
-@jit
+@jit_noalloc
 def triangle_values(points, values, triangles, t, z):
     """Copy triangle ``t``'s vertex values into ``z`` (3, channels); returns its corners."""
     a, b, c = triangles[t, 0], triangles[t, 1], triangles[t, 2]
-    z[0, :] = values[a]
-    z[1, :] = values[b]
-    z[2, :] = values[c]
+    for k in range(z.shape[1]):
+        z[0, k], z[1, k], z[2, k] = values[a, k], values[b, k], values[c, k]
     return (points[a, 0], points[a, 1], points[b, 0], points[b, 1],
             points[c, 0], points[c, 1])
 
@@ -107,23 +217,30 @@ def triangle_values(points, values, triangles, t, z):
 def _draw(points, values, triangles, out):
     height, width, channels = out.shape
     z = np.empty((3, channels), np.int64)
+    coefs = np.empty((3, channels), np.int64)
+    edges = np.empty((3, EDGE_FIELDS), np.int64)
     q = np.empty(channels, np.int64)
     r = np.empty(channels, np.int64)
     dq = np.empty(channels, np.int64)
     dr = np.empty(channels, np.int64)
     for t in range(triangles.shape[0]):
         x0, y0, x1, y1, x2, y2 = triangle_values(points, values, triangles, t, z)
-        for y in range(max(min(y0, y1, y2), 0), min(max(y0, y1, y2), height - 1) + 1):
-            lo, hi = row_span(x0, y0, x1, y1, x2, y2, y, width, height)
+        den = plane_setup(x0, y0, x1, y1, x2, y2, z, coefs, dq, dr)
+        top = max(min(y0, y1, y2), 0)
+        walk_start(x0, y0, x1, y1, x2, y2, top, edges)
+        for y in range(top, min(max(y0, y1, y2), height - 1) + 1):
+            lo, hi = walk_span(edges, y, width, height)
+            walk_next(edges)
             if lo > hi:
                 continue
-            den = plane_start(x0, y0, x1, y1, x2, y2, z, lo, y, q, r, dq, dr)
+            plane_at(coefs, den, lo, y, q, r)
             for x in range(lo, hi + 1):
-                out[y, x, :] = q
+                for c in range(channels):
+                    out[y, x, c] = q[c]
                 plane_step(q, r, dq, dr, den)
 
 
-@jit
+@jit_noalloc
 def line_start(za, zb, a, b, x, q, r, dq, dr):
     """`plane_start` for the segment from ``(a, za)`` to ``(b, zb)`` (rows ``za``, ``zb``)."""
     den = 2 * (b - a)

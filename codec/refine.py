@@ -17,10 +17,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import delaunay, metrics, raster
-from ._jit import jit, jit_inline
+from ._jit import jit_inline, jit_noalloc
 
 State = namedtuple("State", "image curv values cand score maxabs sse heap heap_pos eheap "
-                            "eheap_pos dirty is_dirty stack totals sizes z skip q r dq dr stats")
+                            "eheap_pos dirty is_dirty stack totals sizes z skip q r dq dr stats "
+                            "coefs edges")
 
 DONE = 0
 PAUSED = 1
@@ -92,29 +93,36 @@ def heap_remove(heap, pos, k1, k2, n, t):
 
 # ---- scanning a triangle ----------------------------------------------------------
 
-@jit
+@jit_noalloc
 def scan_triangle(mesh, st, t, width, height, metric):
     """Recompute triangle ``t``'s statistics, score and candidate pixel."""
-    tri, px, py = mesh.tri, mesh.px, mesh.py
-    z, skip, stats = st.z, st.skip, st.stats
+    tri, px, py, values = mesh.tri, mesh.px, mesh.py, st.values
+    z, skip, stats, edges = st.z, st.skip, st.stats, st.edges
+    # Element loops: a slice copy may allocate a temporary, which jit_noalloc forbids.
     for i in range(3):
         v = tri[3 * t + i]
-        z[i, :] = st.values[v]
+        for c in range(z.shape[1]):
+            z[i, c] = values[v, c]
         skip[i, 0], skip[i, 1] = px[v], py[v]
     x0, y0, x1, y1, x2, y2 = skip[0, 0], skip[0, 1], skip[1, 0], skip[1, 1], skip[2, 0], skip[2, 1]
-    stats[:] = 0.0
+    den = raster.plane_setup(x0, y0, x1, y1, x2, y2, z, st.coefs, st.dq, st.dr)
+    top = min(y0, y1, y2)
+    raster.walk_start(x0, y0, x1, y1, x2, y2, top, edges)
+    for i in range(stats.shape[0]):
+        stats[i] = 0.0
     best, cand = 0.0, -1
-    for y in range(min(y0, y1, y2), max(y0, y1, y2) + 1):
-        lo, hi = raster.row_span(x0, y0, x1, y1, x2, y2, y, width, height)
+    for y in range(top, max(y0, y1, y2) + 1):
+        lo, hi = raster.walk_span(edges, y, width, height)
+        raster.walk_next(edges)
         if lo > hi:
             continue
-        den = raster.plane_start(x0, y0, x1, y1, x2, y2, z, lo, y, st.q, st.r, st.dq, st.dr)
+        raster.plane_at(st.coefs, den, lo, y, st.q, st.r)
         best, cand = metrics.scan_span(st.image, st.curv, metric, y, lo, hi, st.q, st.r, st.dq,
                                        st.dr, den, stats, skip, best, cand)
     _store_scan(st, t, cand, metric)
 
 
-@jit
+@jit_inline
 def _store_scan(st, t, cand, metric):
     st.cand[t] = cand
     st.score[t] = metrics.score(metric, st.stats)
@@ -122,38 +130,46 @@ def _store_scan(st, t, cand, metric):
     st.sse[t] = st.stats[metrics.SSE]
 
 
-@jit
-def _rescan(mesh, st, t, width, height, metric, track_err):
-    """Rescan ``t`` and requeue it; the max-error heap is kept only when a rule needs it."""
-    sizes = st.sizes
-    sizes[0] = heap_remove(st.heap, st.heap_pos, st.score, st.maxabs, sizes[0], t)
-    if track_err:
-        sizes[1] = heap_remove(st.eheap, st.eheap_pos, st.maxabs, st.maxabs, sizes[1], t)
-    st.totals[0] -= st.sse[t]
-    scan_triangle(mesh, st, t, width, height, metric)
-    st.totals[0] += st.sse[t]
-    if st.cand[t] >= 0:
-        sizes[0] = heap_push(st.heap, st.heap_pos, st.score, st.maxabs, sizes[0], t)
-    if track_err:
-        sizes[1] = heap_push(st.eheap, st.eheap_pos, st.maxabs, st.maxabs, sizes[1], t)
+@jit_noalloc
+def _rescan(mesh, st, n_dirty, width, height, metric, track_err):
+    """Rescan the ``n_dirty`` triangles on ``st.dirty`` and requeue them.
+
+    The max-error heap is kept only when a rule needs it.
+    """
+    sizes, heap, heap_pos, score, maxabs = st.sizes, st.heap, st.heap_pos, st.score, st.maxabs
+    eheap, eheap_pos, totals, sse = st.eheap, st.eheap_pos, st.totals, st.sse
+    for i in range(n_dirty):
+        t = st.dirty[i]
+        st.is_dirty[t] = False
+        sizes[0] = heap_remove(heap, heap_pos, score, maxabs, sizes[0], t)
+        if track_err:
+            sizes[1] = heap_remove(eheap, eheap_pos, maxabs, maxabs, sizes[1], t)
+        totals[0] -= sse[t]
+        scan_triangle(mesh, st, t, width, height, metric)
+        totals[0] += sse[t]
+        if st.cand[t] >= 0:
+            sizes[0] = heap_push(heap, heap_pos, score, maxabs, sizes[0], t)
+        if track_err:
+            sizes[1] = heap_push(eheap, eheap_pos, maxabs, maxabs, sizes[1], t)
 
 
-@jit
+@jit_noalloc
 def _set_vertex_value(st, p, x, y):
     for c in range(st.values.shape[1]):
         st.values[p, c] = np.floor(st.image[y, x, c] + 0.5)
 
 
-@jit
+@jit_noalloc
 def _start(mesh, st, width, height, metric):
     delaunay.init_rectangle(mesh, width, height)
     for p in range(4):
         _set_vertex_value(st, p, mesh.px[p], mesh.py[p])
     for t in range(mesh.count[1]):
-        _rescan(mesh, st, t, width, height, metric, True)
+        st.dirty[t] = t
+    _rescan(mesh, st, mesh.count[1], width, height, metric, True)
 
 
-@jit
+@jit_noalloc
 def _run(mesh, st, width, height, metric, max_points, target_sse, target_err, pause_at):
     """Insert points until a stop rule holds (DONE) or ``pause_at`` points (PAUSED)."""
     sizes = st.sizes
@@ -172,15 +188,12 @@ def _run(mesh, st, width, height, metric, max_points, target_sse, target_err, pa
         _set_vertex_value(st, n, x, y)
         n_dirty = delaunay.insert(mesh, n, t, st.stack, st.dirty, st.is_dirty, 0)
         mesh.count[0] = n + 1
-        for i in range(n_dirty):
-            s = st.dirty[i]
-            st.is_dirty[s] = False
-            _rescan(mesh, st, s, width, height, metric, track_err)
+        _rescan(mesh, st, n_dirty, width, height, metric, track_err)
 
 
 # ---- one-row and one-column images ------------------------------------------------
 
-@jit
+@jit_noalloc
 def _scan_segment(st, pos, i, last, metric):
     """Statistics of segment ``i`` (pixels pos[i] .. pos[i+1], the end only if last)."""
     a, b = pos[i], pos[i + 1]
@@ -193,7 +206,7 @@ def _scan_segment(st, pos, i, last, metric):
     _store_scan(st, i, cand, metric)
 
 
-@jit
+@jit_noalloc
 def _run_line(st, pos, order, n, metric, max_points, target_sse, target_err):
     """Greedy refinement on a line; ``pos``/``st.values`` sorted, ``order`` = insertion."""
     length = st.image.shape[1]
@@ -214,7 +227,8 @@ def _run_line(st, pos, order, n, metric, max_points, target_sse, target_err):
         x = st.cand[best]
         for j in range(n - 1, best, -1):  # open slot best + 1
             pos[j + 1] = pos[j]
-            st.values[j + 1, :] = st.values[j, :]
+            for c in range(st.values.shape[1]):
+                st.values[j + 1, c] = st.values[j, c]
             st.cand[j + 1], st.score[j + 1] = st.cand[j], st.score[j]
             st.maxabs[j + 1], st.sse[j + 1] = st.maxabs[j], st.sse[j]
         pos[best + 1] = x
@@ -328,7 +342,8 @@ class Refiner:
             np.zeros((3, 2), np.int64),
             np.zeros(channels, np.int64), np.zeros(channels, np.int64),
             np.zeros(channels, np.int64), np.zeros(channels, np.int64),
-            np.zeros(metrics.SUM + channels))
+            np.zeros(metrics.SUM + channels), np.zeros((3, channels), np.int64),
+            np.zeros((3, raster.EDGE_FIELDS), np.int64))
 
     def _grow(self, capacity):
         old, mesh = self.state, self.mesh
