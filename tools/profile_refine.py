@@ -74,9 +74,7 @@ def memory():
             "from skimage import data; from codec.refine import refine; "
             "img = np.tile(data.camera(), (8, 8)); refine(img, 'MAE', density=0.01); "
             "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)" % ROOT)
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         check=True)
-    print(f"peak RSS 4096x4096 at 1%: {float(out.stdout.split()[-1]):.0f} MB")
+    print(f"peak RSS 4096x4096 at 1%: {_run_last_number(code):.0f} MB")
 
 
 def compile_time():
@@ -86,9 +84,14 @@ def compile_time():
             "img = (np.arange(48 * 40).reshape(48, 40) %% 251).astype(np.uint8); "
             "codec.decode(codec.encode(img, density=0.1)); "
             "print(time.perf_counter() - t)" % ROOT)
+    print(f"cold encode + decode (compile): {_run_last_number(code):.1f} s")
+
+
+def _run_last_number(code):
+    """Run ``code`` in a fresh interpreter; the last number it prints."""
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True)
-    print(f"cold encode + decode (compile): {float(out.stdout.split()[-1]):.1f} s")
+    return float(out.stdout.split()[-1])
 
 
 if __name__ == "__main__":
