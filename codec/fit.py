@@ -54,6 +54,15 @@ def _matvec(tri, blocks, x, out):
 
 
 @jit
+def _dot(a, b):
+    """Plain loop: numba's np.dot would need scipy's BLAS."""
+    s = 0.0
+    for i in range(a.shape[0]):
+        s += a[i] * b[i]
+    return s
+
+
+@jit
 def _conjugate_gradients(tri, blocks, rhs, x, iterations, tolerance):
     n = x.shape[0]
     diag = np.zeros(n)
@@ -65,17 +74,17 @@ def _conjugate_gradients(tri, blocks, rhs, x, iterations, tolerance):
     r = rhs - ax
     z = r / diag
     p = z.copy()
-    rz = np.dot(r, z)
-    stop = tolerance * tolerance * max(np.dot(rhs, rhs), 1e-300)
+    rz = _dot(r, z)
+    stop = tolerance * tolerance * max(_dot(rhs, rhs), 1e-300)
     for _ in range(iterations):
-        if np.dot(r, r) <= stop:
+        if _dot(r, r) <= stop:
             break
         _matvec(tri, blocks, p, ax)
-        alpha = rz / np.dot(p, ax)
+        alpha = rz / _dot(p, ax)
         x += alpha * p
         r -= alpha * ax
         z = r / diag
-        rz_new = np.dot(r, z)
+        rz_new = _dot(r, z)
         p = z + (rz_new / rz) * p
         rz = rz_new
     return x
