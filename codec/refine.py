@@ -313,7 +313,7 @@ def _targets(f, points, density, rmse, psnr, max_error, peak):
 class Refiner:
     """Resumable refinement of one image; see `refine` for the parameters."""
 
-    def __init__(self, image, metric="AVSS"):
+    def __init__(self, image, metric="SVS"):
         self.image = _image3(image)
         self.metric = metrics.metric_id(metric)
         height, width, channels = self.image.shape
@@ -427,7 +427,7 @@ def default_peak(dtype, image):
     return float(arr.max() - arr.min()) or 1.0
 
 
-def refine(image, metric="AVSS", *, points=None, density=None, rmse=None, psnr=None,
+def refine(image, metric="SVS", *, points=None, density=None, rmse=None, psnr=None,
            max_error=None, peak=None, progress=None):
     """Choose mesh points by greedy refinement.
 
