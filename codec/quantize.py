@@ -48,7 +48,7 @@ class Quantizer:
             if self.transform == fmt.TRANSFORM_YCOCG_R:
                 values = ycocg_inverse(values)
             info = np.iinfo(self.dtype)
-            out = np.clip(values, info.min, info.max).astype(self.dtype)
+            out = np.clip(values, info.min, info.max, out=values).astype(self.dtype)
         return out if self.channels > 1 else out[:, :, 0]
 
     def coarser(self, factor):

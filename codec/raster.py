@@ -234,10 +234,11 @@ def _draw(points, values, triangles, out):
             if lo > hi:
                 continue
             plane_at(coefs, den, lo, y, q, r)
-            for x in range(lo, hi + 1):
-                for c in range(channels):
-                    out[y, x, c] = q[c]
-                plane_step(q, r, dq, dr, den)
+            for c in range(channels):  # a channel at a time keeps the steps in registers
+                qc, rc, dqc, drc = q[c], r[c], dq[c], dr[c]
+                for x in range(lo, hi + 1):
+                    out[y, x, c] = qc
+                    qc, rc = pixel_step(qc, rc, dqc, drc, den)
 
 
 @jit_noalloc
