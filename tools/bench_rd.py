@@ -128,10 +128,17 @@ def jacksboro():
     return cbook.get_sample_data("jacksboro_fault_dem.npz")["elevation"]
 
 
+def gray(rgb):
+    """8-bit gray as Pillow's convert("L") makes it (how the peers' figures were made)."""
+    return np.asarray(Image.fromarray(rgb).convert("L"))
+
+
 def builtin_images(names):
     """The default test set, by name."""
     makers = {"camera": skdata.camera, "astronaut": skdata.astronaut,
-              "coffee": skdata.coffee, "moon": skdata.moon}
+              "coffee": skdata.coffee, "moon": skdata.moon,
+              "astronaut-gray": lambda: gray(skdata.astronaut()),
+              "coffee-gray": lambda: gray(skdata.coffee())}
     out = []
     for name in names:
         if name == "jacksboro":
@@ -993,7 +1000,8 @@ def settings(quick):
         return Settings(True, ("camera", "jacksboro"), np.geomspace(0.0007, 0.04, 5),
                         QUICK_SWEEPS, (20,), (256, 512), (0.003, 0.01, 0.03),
                         ("camera",), ("camera",), 2)
-    return Settings(False, ("camera", "astronaut", "coffee", "moon", "jacksboro"),
+    return Settings(False, ("camera", "astronaut", "coffee", "moon", "jacksboro",
+                            "astronaut-gray", "coffee-gray"),
                     np.geomspace(0.0005, 0.1, 12), FULL_SWEEPS, (1, 5, 20),
                     (512, 1024, 2048, 4096), (0.001, 0.003, 0.01, 0.03, 0.1),
                     ("camera", "astronaut"), ("camera", "astronaut"), 3)
