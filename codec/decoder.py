@@ -98,17 +98,22 @@ class Decoder:
 
     def _level(self, payload):
         h = self.header
-        n = h.levels[self.levels_done]
-        n_pixels = h.width * h.height
-        coded = entropy.decode_level(payload, self._models, n, h.channels, n_pixels)
+        k = self.levels_done
+        n = h.levels[k]
+        cells = h.grid_width * h.grid_height
+        coded = entropy.decode_level(payload, self._models, n if k else 0, n, h.channels,
+                                     cells)
         if coded is None:
-            raise TriFormatError(f"level {self.levels_done} is corrupt")
+            raise TriFormatError(f"level {k} is corrupt")
         gaps, values_u = coded
-        indices = np.cumsum(gaps + 1) - 1
-        if indices[-1] >= n_pixels:
-            raise TriFormatError(f"level {self.levels_done}: point position outside the image")
+        if k == 0:
+            xy = np.array(fmt.corners(h.width, h.height), np.int64)
+        else:
+            indices = np.cumsum(gaps + 1) - 1
+            if indices[-1] >= cells:
+                raise TriFormatError(f"level {k}: point position outside the image")
+            xy = np.stack([indices % h.grid_width, indices // h.grid_width], axis=1) * h.grid
         residuals = fmt.unzigzag(values_u)
-        xy = np.stack([indices % h.width, indices // h.width], axis=1)
         values = self._mesh.predict(xy) + residuals
         if np.abs(values).max(initial=0) >= fmt.MAX_CODED:
             raise TriFormatError("vertex value out of range")
@@ -211,6 +216,6 @@ def read_info(data, max_pixels=fmt.MAX_PIXELS):
         "dtype": str(h.dtype), "transform": ["none", "YCoCg-R"][h.transform],
         "metric": METRICS[h.metric] if h.metric < len(METRICS) else f"unknown ({h.metric})",
         "step": h.step, "offset": h.offset,
-        "points": h.n_points, "levels": list(h.levels), "level_bytes": list(dec.level_bytes),
+        "grid": h.grid, "points": h.n_points, "levels": list(h.levels), "level_bytes": list(dec.level_bytes),
         "complete": dec.ended, "bytes": len(data),
     }

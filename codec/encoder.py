@@ -10,6 +10,12 @@ from .refine import Refiner, default_peak
 DEFAULT_METRIC = "SVS"  # best or near-best PSNR at 0.1 bpp on camera, astronaut, coffee, moon
 BOUNDED_METRIC = "MAE"  # for max-error bounds: 1.5x fewer points than SVS on the DEM at E=20
 MIN_BITS_PER_POINT = 6  # no file here has cost less: bounds the points a byte budget buys
+GRID_DENSITY = 0.012
+"""A byte budget expected to buy fewer points than this share of the pixels puts new
+points on a 2-pixel grid: positions then cost about 2 bits less, which buys 20-25% more
+points. Measured on camera, astronaut and coffee (gray): +0.5-0.8 dB at 0.03-0.05 bpp,
++0.2-0.6 dB at 0.1 bpp, -0.1..+0.2 dB at 0.15 bpp, -0.1..-0.4 dB at 0.25 bpp."""
+TYPICAL_BITS_PER_POINT = 14  # to guess the points a byte budget buys
 LEVEL_GROWTH = 8.0  # x2 levels cost 20% more bytes on camera at 1%, x4 10%, x8 4.6%
 
 
@@ -38,10 +44,11 @@ def write(points, values, header):
     start = 0
     for size in header.levels:
         xy, vals = points[start:start + size], values[start:start + size]
-        indices = xy[:, 1] * header.width + xy[:, 0]
+        indices = grid_indices(xy, header)
         order = np.argsort(indices, kind="stable")
         xy, vals, indices = xy[order], vals[order], indices[order]
-        gaps = np.diff(indices, prepend=-1) - 1
+        # level 0 is the corners, in corner order: only their values are coded
+        gaps = np.diff(indices, prepend=-1) - 1 if start else np.zeros(0, np.int64)
         residuals = fmt.zigzag(vals - mesh.predict(xy))
         payload = entropy.encode_level(gaps, residuals, models)
         out.append(fmt.pack_chunk(fmt.CHUNK_LEVEL, payload))
@@ -49,6 +56,12 @@ def write(points, values, header):
         start += size
     out.append(fmt.pack_chunk(fmt.CHUNK_END, b""))
     return b"".join(out)
+
+
+def grid_indices(xy, header):
+    """Index of each point on the position grid (row-major), as the file codes it."""
+    g = header.grid
+    return (xy[:, 1] // g) * header.grid_width + xy[:, 0] // g
 
 
 def decoded_image(points, values, quantizer, width, height):
@@ -139,7 +152,11 @@ def encode(image, *, metric=None, points=None, density=None, rmse=None, psnr=Non
     if metric is None:
         metric = BOUNDED_METRIC if max_error is not None else DEFAULT_METRIC
 
-    refiner = Refiner(coded, metric)
+    grid = 1  # point budgets and error targets keep every pixel available
+    if max_bytes is not None and points is None and density is None and not targets.any():
+        if max_bytes * 8 / TYPICAL_BITS_PER_POINT < GRID_DENSITY * n_pixels:
+            grid = 2
+    refiner = Refiner(coded, metric, grid)
     # Coded-domain targets steer the refinement; the decoded image is then checked and
     # refinement continues if the colour transform or rounding left a target unmet.
     sse = -1.0
@@ -157,7 +174,7 @@ def encode(image, *, metric=None, points=None, density=None, rmse=None, psnr=Non
         if refiner.n_points == before:
             break
     res = refiner.result()
-    return _Prefixes(res, coded, image, quantizer, targets, metric_id(metric),
+    return _Prefixes(res, coded, image, quantizer, targets, metric_id(metric), grid,
                      fitted=max_error is None).best(max_bytes)
 
 
@@ -168,8 +185,8 @@ class _Prefixes:
     bound is asked for (the fit lowers the squared error, not the largest one).
     """
 
-    def __init__(self, res, coded, image, quantizer, targets, metric, fitted):
-        self.res, self.coded, self.image = res, coded, image
+    def __init__(self, res, coded, image, quantizer, targets, metric, grid, fitted):
+        self.res, self.coded, self.image, self.grid = res, coded, image, grid
         self.targets, self.metric = targets, metric
         self.height, self.width = image.shape[:2]
         self.n_corners = len(fmt.corners(self.width, self.height))
@@ -205,7 +222,8 @@ class _Prefixes:
     def data(self, n, values):
         q = self.quantizer
         header = fmt.Header(self.width, self.height, q.channels, self.image.dtype, q.transform,
-                            self.metric, q.step, q.offset, level_sizes(n, self.n_corners))
+                            self.metric, q.step, q.offset, level_sizes(n, self.n_corners),
+                            self.grid)
         return write(self.res.points[:n], values, header)
 
     def meets_targets(self, n, values):

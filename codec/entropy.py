@@ -156,16 +156,16 @@ def _decode_uint(st, data, models, bank):
 
 
 @jit
-def _decode_level(data, models, n, channels, limit, gaps, values_u):
+def _decode_level(data, models, n_gaps, channels, limit, gaps, values_u):
     st = np.zeros(3, np.int64)
     st[1] = 0xFFFFFFFF
     for _ in range(5):
         st[0] = ((st[0] << 8) | _next_byte(st, data)) & 0xFFFFFFFF
-    for i in range(n):
+    for i in range(n_gaps):
         gaps[i] = _decode_uint(st, data, models, 0)
         if gaps[i] < 0 or gaps[i] >= limit:
             return False
-    for i in range(n):
+    for i in range(values_u.shape[0]):
         for c in range(channels):
             values_u[i, c] = _decode_uint(st, data, models, 1 + c)
             if values_u[i, c] < 0:
@@ -174,13 +174,13 @@ def _decode_level(data, models, n, channels, limit, gaps, values_u):
     return st[2] <= data.shape[0] + 4
 
 
-def decode_level(data, models, n, channels, limit):
+def decode_level(data, models, n_gaps, n_values, channels, limit):
     """Inverse of `encode_level`: ``(gaps, values_u)``, or None if the data is corrupt.
 
-    ``limit`` bounds each gap (the pixel count).
+    ``limit`` bounds each gap (the number of grid positions).
     """
-    gaps = np.empty(n, np.int64)
-    values_u = np.empty((n, channels), np.int64)
-    ok = _decode_level(np.frombuffer(data, np.uint8), models, n, channels, limit, gaps,
+    gaps = np.empty(n_gaps, np.int64)
+    values_u = np.empty((n_values, channels), np.int64)
+    ok = _decode_level(np.frombuffer(data, np.uint8), models, n_gaps, channels, limit, gaps,
                        values_u)
     return (gaps, values_u) if ok else None

@@ -17,7 +17,7 @@ class TriFormatError(ValueError):
 
 
 SIGNATURE = b"\x89TRI\r\n\x1a\n"
-VERSION = 2
+VERSION = 3
 
 CHUNK_HEADER = b"IHDR"
 CHUNK_LEVEL = b"LEVL"
@@ -42,7 +42,7 @@ ask for gigabytes; callers that expect bigger images pass their own limit."""
 MAX_CODED = 1 << 31
 """Vertex values in the coded domain must have magnitude below this."""
 
-_HEADER_FIXED = struct.Struct(">BIIBBBBddIH")  # version .. level count
+_HEADER_FIXED = struct.Struct(">BIIBBBBBddIH")  # version .. level count
 
 
 @dataclass
@@ -51,7 +51,8 @@ class Header:
 
     ``levels`` holds the number of points of each level; level 0 is the image corners.
     Decoded sample ``= offset + step * coded value`` (rounded and clipped for integer
-    sample types), after the inverse colour transform.
+    sample types), after the inverse colour transform. Points after the corners lie on
+    the ``grid``: both coordinates are multiples of it.
     """
     width: int
     height: int
@@ -62,6 +63,7 @@ class Header:
     step: float
     offset: float
     levels: list
+    grid: int = 1
 
     @property
     def n_points(self):
@@ -70,16 +72,16 @@ class Header:
     def pack(self):
         fixed = _HEADER_FIXED.pack(VERSION, self.width, self.height, self.channels,
                                    SAMPLE_CODES[np.dtype(self.dtype)], self.transform,
-                                   self.metric, self.step, self.offset, self.n_points,
-                                   len(self.levels))
+                                   self.metric, self.grid, self.step, self.offset,
+                                   self.n_points, len(self.levels))
         return fixed + struct.pack(f">{len(self.levels)}I", *self.levels)
 
     @classmethod
     def unpack(cls, payload, max_pixels=MAX_PIXELS):
         if len(payload) < _HEADER_FIXED.size:
             raise TriFormatError("IHDR chunk is too short")
-        (version, width, height, channels, sample, transform, metric, step, offset, n_points,
-         n_levels) = _HEADER_FIXED.unpack_from(payload)
+        (version, width, height, channels, sample, transform, metric, grid, step, offset,
+         n_points, n_levels) = _HEADER_FIXED.unpack_from(payload)
         if version != VERSION:
             raise TriFormatError(f"unsupported format version {version} (this decoder "
                                  f"reads version {VERSION})")
@@ -87,7 +89,7 @@ class Header:
             raise TriFormatError("IHDR length does not match its level count")
         levels = list(struct.unpack_from(f">{n_levels}I", payload, _HEADER_FIXED.size))
         header = cls(width, height, channels, SAMPLE_TYPES.get(sample), transform, metric,
-                     step, offset, levels)
+                     step, offset, levels, grid)
         header.validate(sample, n_points, max_pixels)
         return header
 
@@ -121,8 +123,21 @@ class Header:
         if n_points is not None and n_points != self.n_points:
             raise TriFormatError(f"level table adds up to {self.n_points} points, header "
                                  f"says {n_points}")
-        if self.n_points > w * h:
-            raise TriFormatError(f"{self.n_points} points for only {w * h} pixels")
+        if self.grid < 1:
+            raise TriFormatError("position grid 0: it must be at least 1")
+        room = len(corners(w, h)) + self.grid_width * self.grid_height
+        if self.n_points > min(w * h, room):
+            raise TriFormatError(f"{self.n_points} points for only {min(w * h, room)} "
+                                 "possible positions")
+
+    @property
+    def grid_width(self):
+        """Grid columns: ``ceil(width / grid)``."""
+        return (self.width - 1) // self.grid + 1
+
+    @property
+    def grid_height(self):
+        return (self.height - 1) // self.grid + 1
 
 
 def corners(width, height):

@@ -54,12 +54,13 @@ def _sample(metric, fv, gv, e2, czdsum, sumf, match):
 
 
 @jit_inline
-def scan_span(f, curv, metric, y, lo, hi, g, r, dg, dr, den, stats, skip, best, cand):
+def scan_span(f, curv, metric, y, lo, hi, g, r, dg, dr, den, stats, skip, grid, best, cand):
     """Add pixels ``lo..hi`` of row ``y`` to ``stats``; returns the best ``(key, pixel)``.
 
     ``g`` holds the plane values at ``lo`` and is stepped exactly (see
-    `codec.raster.plane_step`). The key is ``|e|``, or ``|e| / k`` for LMAE/LAVS; pixels
-    in ``skip`` (vertex ``(x, y)`` rows) are never candidates.
+    `codec.raster.plane_step`). The key is ``|e|``, or ``|e| / k`` for LMAE/LAVS. Only
+    pixels whose coordinates are multiples of ``grid`` can be candidates, and never those
+    in ``skip`` (vertex ``(x, y)`` rows).
     """
     channels = g.shape[0]
     width = f.shape[1]
@@ -95,7 +96,7 @@ def scan_span(f, curv, metric, y, lo, hi, g, r, dg, dr, den, stats, skip, best, 
             sumabsk += a
             if a > maxabsk:
                 maxabsk = a
-        if a > best:
+        if a > best and x % grid == 0 and y % grid == 0:
             vertex = False
             for i in range(skip.shape[0]):
                 if skip[i, 0] == x and skip[i, 1] == y:

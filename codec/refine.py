@@ -21,7 +21,7 @@ from ._jit import jit_inline, jit_noalloc
 
 State = namedtuple("State", "image curv values cand score maxabs sse heap heap_pos eheap "
                             "eheap_pos dirty is_dirty stack totals sizes z skip q r dq dr stats "
-                            "coefs edges")
+                            "coefs edges grid")
 
 DONE = 0
 PAUSED = 1
@@ -118,7 +118,7 @@ def scan_triangle(mesh, st, t, width, height, metric):
             continue
         raster.plane_at(st.coefs, den, lo, y, st.q, st.r)
         best, cand = metrics.scan_span(st.image, st.curv, metric, y, lo, hi, st.q, st.r, st.dq,
-                                       st.dr, den, stats, skip, best, cand)
+                                       st.dr, den, stats, skip, st.grid[0], best, cand)
     _store_scan(st, t, cand, metric)
 
 
@@ -202,7 +202,8 @@ def _scan_segment(st, pos, i, last, metric):
     st.stats[:] = 0.0
     den = raster.line_start(st.values[i], st.values[i + 1], a, b, a, st.q, st.r, st.dq, st.dr)
     best, cand = metrics.scan_span(st.image, st.curv, metric, 0, a, b if last else b - 1,
-                                   st.q, st.r, st.dq, st.dr, den, st.stats, st.skip, 0.0, -1)
+                                   st.q, st.r, st.dq, st.dr, den, st.stats, st.skip,
+                                   st.grid[0], 0.0, -1)
     _store_scan(st, i, cand, metric)
 
 
@@ -313,9 +314,12 @@ def _targets(f, points, density, rmse, psnr, max_error, peak):
 class Refiner:
     """Resumable refinement of one image; see `refine` for the parameters."""
 
-    def __init__(self, image, metric="SVS"):
+    def __init__(self, image, metric="SVS", grid=1):
         self.image = _image3(image)
         self.metric = metrics.metric_id(metric)
+        if int(grid) != grid or grid < 1:
+            raise ValueError(f"grid must be a positive integer, got {grid}")
+        self.grid = int(grid)
         height, width, channels = self.image.shape
         delaunay.check_size(width, height)
         self.width, self.height = width, height
@@ -343,7 +347,7 @@ class Refiner:
             np.zeros(channels, np.int64), np.zeros(channels, np.int64),
             np.zeros(channels, np.int64), np.zeros(channels, np.int64),
             np.zeros(metrics.SUM + channels), np.zeros((3, channels), np.int64),
-            np.zeros((3, raster.EDGE_FIELDS), np.int64))
+            np.zeros((3, raster.EDGE_FIELDS), np.int64), np.array([self.grid], np.int64))
 
     def _grow(self, capacity):
         old, mesh = self.state, self.mesh
@@ -428,7 +432,7 @@ def default_peak(dtype, image):
 
 
 def refine(image, metric="SVS", *, points=None, density=None, rmse=None, psnr=None,
-           max_error=None, peak=None, progress=None):
+           max_error=None, peak=None, grid=1, progress=None):
     """Choose mesh points by greedy refinement.
 
     Parameters
@@ -442,6 +446,9 @@ def refine(image, metric="SVS", *, points=None, density=None, rmse=None, psnr=No
     rmse, psnr, max_error : float, optional
         Stop as soon as the drawn planes reach this RMSE (over all samples), PSNR (with
         ``peak``, default from the dtype) or largest per-pixel error norm.
+    grid : int
+        New points only at pixels whose coordinates are multiples of ``grid`` (the
+        corners aside): coarser positions, cheaper to code at low rates.
     progress : callable, optional
         Called now and then with the number of points so far.
 
@@ -455,6 +462,6 @@ def refine(image, metric="SVS", *, points=None, density=None, rmse=None, psnr=No
     if psnr is not None and peak is None:
         peak = default_peak(np.asarray(image).dtype, image)
     budget, target_sse, target_err = _targets(f, points, density, rmse, psnr, max_error, peak)
-    refiner = Refiner(f, metric)
+    refiner = Refiner(f, metric, grid)
     refiner.run(budget, target_sse, target_err, progress)
     return refiner.result()

@@ -178,6 +178,20 @@ def test_bytes_budget_gives_the_largest_file_that_fits():
     assert len(bigger) > 1500 and len(res.points) == n + 1
 
 
+def test_small_byte_budgets_put_points_on_a_two_pixel_grid():
+    img = smooth(128, 128, seed=4)
+    data = codec.encode(img, max_bytes=300)  # under 1.2% of the pixels' worth
+    points, _, _ = codec.decode_mesh(data)
+    assert codec.read_info(data)["grid"] == 2 and len(points) > 20 and len(data) <= 300
+    assert (points[4:] % 2 == 0).all()
+    from codec.refine import refine
+    res = refine(img, "SVS", points=len(points), grid=2)
+    assert {tuple(p) for p in res.points} == {tuple(p) for p in points}
+    assert codec.read_info(codec.encode(img, points=40))["grid"] == 1
+    line = refine(np.arange(81, dtype=np.uint8)[None] * 3 % 200, "MAE", points=20, grid=4)
+    assert (line.points[2:, 0] % 4 == 0).all()
+
+
 def test_progressive_levels_grow_geometrically():
     assert encoder.level_sizes(4, 4) == [4]
     sizes = encoder.level_sizes(2621, 4, growth=2.0)
@@ -231,7 +245,9 @@ def test_header_validation_names_the_problem():
         "channel": fmt.Header(10, 10, 9, np.dtype(np.uint8), 0, 0, 1.0, 0.0, [4]),
         "step": fmt.Header(10, 10, 1, np.dtype(np.uint8), 0, 0, -1.0, 0.0, [4]),
         "corners": fmt.Header(10, 10, 1, np.dtype(np.uint8), 0, 0, 1.0, 0.0, [3, 7]),
-        "pixels": fmt.Header(3, 3, 1, np.dtype(np.uint8), 0, 0, 1.0, 0.0, [4, 6]),
+        "possible positions": fmt.Header(3, 3, 1, np.dtype(np.uint8), 0, 0, 1.0, 0.0, [4, 6]),
+        "grid 0": fmt.Header(10, 10, 1, np.dtype(np.uint8), 0, 0, 1.0, 0.0, [4], 0),
+        "only 29": fmt.Header(10, 10, 1, np.dtype(np.uint8), 0, 0, 1.0, 0.0, [4, 26], 2),
         "YCoCg": fmt.Header(10, 10, 1, np.dtype(np.uint8), 1, 0, 1.0, 0.0, [4]),
     }
     for needle, header in cases.items():

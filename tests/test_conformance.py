@@ -19,4 +19,4 @@ def test_reference_files_decode_to_their_recorded_pixels(md5, name, shape, dtype
 
 def test_every_reference_file_is_listed():
     listed = {e[1] for e in ENTRIES}
-    assert listed == {p.name for p in CONFORMANCE.glob("*.tri")} and len(listed) >= 8
+    assert listed == {p.name for p in CONFORMANCE.glob("*.tri")} and len(listed) >= 9

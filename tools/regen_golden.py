@@ -17,6 +17,7 @@ sys.path.insert(0, str(ROOT))
 
 import codec  # noqa: E402
 from codec import encoder, format as fmt  # noqa: E402
+from codec.refine import refine  # noqa: E402
 
 DATA = ROOT / "tests" / "data"
 OUT = DATA / "conformance"
@@ -35,6 +36,14 @@ def grid_ties():
     return encoder.write(points, values, header)
 
 
+def grid2(moon):
+    """New points on a 2-pixel grid, as small byte budgets make them."""
+    res = refine(moon, "SVS", points=120, grid=2)
+    header = fmt.Header(64, 64, 1, np.dtype(np.uint8), 0, 2, 1.0, 0.0,
+                        encoder.level_sizes(len(res.points), 4), grid=2)
+    return encoder.write(res.points, res.values, header)
+
+
 def cases():
     moon = np.asarray(Image.open(DATA / "moon-64.png"))
     rgb = np.asarray(Image.open(DATA / "astronaut-rgb-64.png"))
@@ -49,6 +58,7 @@ def cases():
         "column-30x1": codec.encode(rng.integers(0, 256, (30, 1)).astype(np.uint8), points=9),
         "single-1x1": codec.encode(np.array([[200]], np.uint8)),
         "grid-ties": grid_ties(),
+        "grid2-moon": grid2(moon),
     }
 
 
