@@ -112,8 +112,8 @@ class Header:
             raise TriFormatError("YCoCg-R needs 3 integer channels")
         if not (np.isfinite(self.step) and self.step > 0 and np.isfinite(self.offset)):
             raise TriFormatError(f"bad value step {self.step} or offset {self.offset}")
-        if self.dtype.kind == "f" and (abs(self.offset) + self.step * MAX_CODED
-                                       > np.finfo(self.dtype).max):
+        limit = np.finfo(self.dtype).max if self.dtype.kind == "f" else 2.0 ** 62
+        if abs(self.offset) + self.step * MAX_CODED > limit:
             raise TriFormatError(f"value step {self.step} and offset {self.offset} overflow "
                                  f"{self.dtype}")
         if not self.levels or self.levels[0] != len(corners(w, h)):
