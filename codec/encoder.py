@@ -11,11 +11,11 @@ DEFAULT_METRIC = "SVS"  # best or near-best PSNR at 0.1 bpp on camera, astronaut
 BOUNDED_METRIC = "MAE"  # for max-error bounds: 1.5x fewer points than SVS on the DEM at E=20
 MIN_BITS_PER_POINT = 6  # no file here has cost less: bounds the points a byte budget buys
 GRID_DENSITY = 0.012
-"""A byte budget expected to buy fewer points than this share of the pixels puts new
-points on a 2-pixel grid: positions then cost about 2 bits less, which buys 20-25% more
-points. Measured on camera, astronaut and coffee (gray): +0.5-0.8 dB at 0.03-0.05 bpp,
+"""A point or byte budget expected to give fewer points than this share of the pixels
+puts new points on a 2-pixel grid: positions then cost about 2 bits less, which buys
+20-25% more points in the same bytes. Measured on camera, astronaut and coffee (gray): +0.5-0.8 dB at 0.03-0.05 bpp,
 +0.2-0.6 dB at 0.1 bpp, -0.1..+0.2 dB at 0.15 bpp, -0.1..-0.4 dB at 0.25 bpp."""
-TYPICAL_BITS_PER_POINT = 14  # to guess the points a byte budget buys
+TYPICAL_BITS_PER_POINT = 14  # to guess the points a byte budget buys (12-16 measured)
 LEVEL_GROWTH = 8.0  # x2 levels cost 20% more bytes on camera at 1%, x4 10%, x8 4.6%
 
 
@@ -147,15 +147,15 @@ def encode(image, *, metric=None, points=None, density=None, rmse=None, psnr=Non
     if points is None and density is None and not targets.any() and max_bytes is None:
         budget = max(1, int(round(0.01 * n_pixels)))
     budget = max(budget, n_corners)
-    if max_bytes is not None and points is None and density is None:
+    bytes_only = max_bytes is not None and points is None and density is None
+    if bytes_only:
         budget = min(budget, max(n_corners, int(max_bytes) * 8 // MIN_BITS_PER_POINT))
     if metric is None:
         metric = BOUNDED_METRIC if max_error is not None else DEFAULT_METRIC
 
-    grid = 1  # point budgets and error targets keep every pixel available
-    if max_bytes is not None and points is None and density is None and not targets.any():
-        if max_bytes * 8 / TYPICAL_BITS_PER_POINT < GRID_DENSITY * n_pixels:
-            grid = 2
+    expected = max_bytes * 8 / TYPICAL_BITS_PER_POINT if bytes_only else budget
+    # error targets keep every pixel available, so that any target can be met
+    grid = 2 if not targets.any() and expected < GRID_DENSITY * n_pixels else 1
     refiner = Refiner(coded, metric, grid)
     # Coded-domain targets steer the refinement; the decoded image is then checked and
     # refinement continues if the colour transform or rounding left a target unmet.
