@@ -516,8 +516,14 @@ def plot_progressive(item, counts, rows, path):
     ax.set_xlabel("bytes received")
     ax.set_ylabel("PSNR (dB)" + (" luma" if item.kind == "rgb" else ""))
     ax.set_title(f"{item.name}: decoding a truncated file")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
+    finish_plot(fig, [ax], path)
+
+
+def finish_plot(fig, axes, path):
+    """Grid and legend on each of ``axes``, then save ``fig`` to ``path`` and close it."""
+    for ax in axes:
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -610,11 +616,7 @@ def plot_speed(by_size, by_count, count_side, path):
         ax.set_xscale("log")
         ax.set_yscale("log")
         ax.set_ylabel("seconds")
-        ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    finish_plot(fig, (a, b), path)
 
 
 # ------------------------------------------------------------------- error-bounded
