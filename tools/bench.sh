@@ -13,6 +13,7 @@ else
     echo "tools/bench_refine.py not found; skipping the refinement benchmark" >&2
 fi
 "$PY" tools/bench_rd.py "${args[@]}"
+"$PY" tools/bench_format.py "${args[@]}"
 
 versions="$("$PY" -c 'import sys, numpy, numba, PIL
 print(f"python {sys.version.split()[0]}, numpy {numpy.__version__}, "
@@ -31,5 +32,7 @@ cpu="$(grep -m1 "model name" /proc/cpuinfo | cut -d: -f2- | sed 's/^ *//')"
         echo
     fi
     cat docs/bench_rd.md
+    echo
+    cat docs/bench_format.md
 } > docs/benchmarks.md
 echo "wrote docs/benchmarks.md"

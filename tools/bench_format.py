@@ -1,0 +1,215 @@
+#!/usr/bin/env python3
+"""Bitstream figures of the .tri format: where the bits go, against the bounds.
+
+For a few images at a few densities: bits a point for positions and for values, against
+log2 C(N, n), with the range coder of the format and with zstd on the same integer
+streams (the v1 scheme: a token byte and raw extra bits per integer); the cost of the
+progressive levels; decoding time against Pillow's PNG; the start time of the CLI.
+Writes ``docs/bench_format.md``. Usage: ``python tools/bench_format.py [--quick]``.
+"""
+import argparse
+import io
+import math
+import pathlib
+import subprocess
+import sys
+import time
+
+import numpy as np
+import zstandard
+from PIL import Image
+from skimage import data as skdata
+
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+import codec  # noqa: E402
+from codec import encoder, entropy, format as fmt  # noqa: E402
+from codec.mesh import ProgressiveMesh  # noqa: E402
+from codec.refine import refine  # noqa: E402
+
+DOCS = ROOT / "docs"
+
+
+def images(quick):
+    gray = {"camera": skdata.camera()}
+    if not quick:
+        gray["astronaut-gray"] = np.asarray(Image.fromarray(skdata.astronaut()).convert("L"))
+        gray["coffee-gray"] = np.asarray(Image.fromarray(skdata.coffee()).convert("L"))
+    return gray
+
+
+def log2_binomial(n_total, k):
+    return (math.lgamma(n_total + 1) - math.lgamma(k + 1) - math.lgamma(n_total - k + 1)) \
+        / math.log(2)
+
+
+def level_streams(data):
+    """Per level: (position gaps, zigzag value residuals), as the file codes them."""
+    info = codec.read_info(data)
+    points, values, _ = codec.decode_mesh(data)
+    coded = np.round(values.astype(np.float64) / info["step"]).astype(np.int64)
+    header = fmt.Header(info["width"], info["height"], 1, np.dtype(np.uint8), 0, 0,
+                        info["step"], 0.0, info["levels"], info["grid"])
+    mesh = ProgressiveMesh(info["width"], info["height"], 1, len(points))
+    streams, start = [], 0
+    for size in info["levels"]:
+        xy, vals = points[start:start + size], coded[start:start + size]
+        gaps = np.diff(encoder.grid_indices(xy, header), prepend=-1) - 1 if start else \
+            np.zeros(0, np.int64)
+        streams.append((gaps, fmt.zigzag(vals - mesh.predict(xy))))
+        mesh.add(xy, vals)
+        start += size
+    return streams, points, coded, header
+
+
+def range_coded_bits(streams, which):
+    """Bits of one kind of stream (0 gaps, 1 values) range-coded level by level."""
+    models = entropy.new_models(1)
+    empty_values = np.zeros((0, 1), np.int64)
+    total = 0
+    for gaps, values in streams:
+        args = (gaps, empty_values) if which == 0 else (np.zeros(0, np.int64), values)
+        total += 8 * len(entropy.encode_level(*args, models))
+    return total
+
+
+def token_bytes(u):
+    """The v1 integer coding: u < 16 is a token; else a token for the bit length and its
+    second bit, then the remaining bits raw. Returns (tokens, packed extra bits)."""
+    tokens, bits = bytearray(), []
+    for v in map(int, u):
+        if v < 16:
+            tokens.append(v)
+            continue
+        b = v.bit_length()
+        tokens.append(16 + 2 * (b - 5) + ((v >> (b - 2)) & 1))
+        bits.extend((v >> k) & 1 for k in range(b - 3, -1, -1))
+    return bytes(tokens), np.packbits(np.array(bits, np.uint8)).tobytes() if bits else b""
+
+
+def zstd_bits(streams, which):
+    """Bits of the same streams as token bytes + raw bits, zstd-19 flushed per level."""
+    comp = zstandard.ZstdCompressor(level=19).compressobj()
+    total = 0
+    for level in streams:
+        tokens, extra = token_bytes(np.ravel(level[which]))
+        for part in (tokens, extra):
+            if part:
+                total += 8 * len(comp.compress(part)
+                                 + comp.flush(zstandard.COMPRESSOBJ_FLUSH_BLOCK))
+    return total
+
+
+def progressive_cost(points, coded, header):
+    """File size with the default x8 levels, x2 and x4 levels, against one level."""
+    def size(levels):
+        h = fmt.Header(header.width, header.height, 1, header.dtype, 0, 0, header.step, 0.0,
+                       levels, header.grid)
+        return len(encoder.write(points, coded, h))
+    n = len(points)
+    one = size([4, n - 4])
+    return {g: size(encoder.level_sizes(n, 4, g)) / one - 1 for g in (2.0, 4.0, 8.0)}, one
+
+
+def best_time(fn, repeats=7):
+    best = np.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def bits_table(imgs, densities):
+    rows = []
+    for name, img in imgs.items():
+        n_pixels = img.size
+        for d in densities:
+            data = codec.encode(img, density=d)
+            streams, points, coded, header = level_streams(data)
+            n = len(points)
+            bound = log2_binomial(n_pixels, n - 4) / n
+            cells = header.grid_width * header.grid_height
+            grid_bound = log2_binomial(cells, n - 4) / n
+            pos_rc, val_rc = (range_coded_bits(streams, k) / n for k in (0, 1))
+            pos_z, val_z = (zstd_bits(streams, k) / n for k in (0, 1))
+            costs, _ = progressive_cost(points, coded, header)
+            decoded = codec.decode(data).astype(np.float64)
+            psnr = 10 * np.log10(255 ** 2 / np.mean((decoded - img) ** 2))
+            rows.append((name, d, n, header.grid, 8 * len(data) / n, bound, grid_bound,
+                         pos_rc, pos_z,
+                         val_rc, val_z, costs, 8 * len(data) / n_pixels, psnr))
+            print(f"  {name} {d:.2%}: {rows[-1][4]:.2f} bits/point", flush=True)
+    return rows
+
+
+def decode_speed(img):
+    data = codec.encode(img, density=0.01)
+    codec.decode(data)
+    buf = io.BytesIO()
+    Image.fromarray(img).save(buf, format="PNG")
+    png = buf.getvalue()
+    tri = best_time(lambda: codec.decode(data))
+    pil = best_time(lambda: np.asarray(Image.open(io.BytesIO(png))))
+    n = codec.read_info(data)["points"]
+    refine_only = best_time(lambda: refine(img, encoder.DEFAULT_METRIC, points=n), 3)
+    whole = best_time(lambda: codec.encode(img, density=0.01), 3)
+    return tri, pil, len(data), len(png), refine_only, whole
+
+
+def help_start():
+    cmd = [str(pathlib.Path(sys.executable).parent / "tri-encode"), "--help"]
+    subprocess.run(cmd, capture_output=True, check=True)  # warm the cache
+    return best_time(lambda: subprocess.run(cmd, capture_output=True, check=True), 3)
+
+
+def markdown(rows, speed, start, seconds):
+    tri, pil, tri_bytes, png_bytes, refine_only, whole = speed
+    out = ["## Bitstream", "",
+           f"Generated by `python tools/bench_format.py` in {seconds:.0f} s. Positions and "
+           "values are measured by coding each kind of stream alone, level by level, with "
+           "the format's range coder and with zstd (level 19, flushed per level) on the "
+           "v1 token scheme; `log2 C(N, n)` is what n positions among N pixels can cost at "
+           "best without levels (and among the grid's cells when the grid is 2).", "",
+           "| image | density | points | grid | file bits/point | log2 C(N,n)/n | same on "
+           "the grid | positions (range coder) | positions (zstd) | values (range coder) | "
+           "values (zstd) | levels x2 / x4 / x8 vs one level | bpp | PSNR (dB) |",
+           "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for (name, d, n, grid, file_bits, bound, grid_bound, pos_rc, pos_z, val_rc, val_z, costs,
+         bpp, psnr) in rows:
+        prog = " / ".join(f"{100 * costs[g]:+.1f}%" for g in (2.0, 4.0, 8.0))
+        out.append(f"| {name} | {d:.1%} | {n} | {grid} | {file_bits:.2f} | {bound:.2f} | "
+                   f"{grid_bound:.2f} | {pos_rc:.2f} ({pos_rc / bound:.2f}x, "
+                   f"{pos_rc / grid_bound:.2f}x) | {pos_z:.2f} | {val_rc:.2f} | "
+                   f"{val_z:.2f} | {prog} | {bpp:.3f} | {psnr:.2f} |")
+    out += ["", "Levels: the encoder's default is x8 (each level about 8 times the points "
+            "of the levels before it); which level a point belongs to is information, so "
+            "finer levels cost more.", "",
+            "| camera 512x512, 1% of the pixels | time |", "|---|---|",
+            f"| decode .tri ({tri_bytes} B) | {1e3 * tri:.1f} ms |",
+            f"| decode PNG with Pillow ({png_bytes} B) | {1e3 * pil:.1f} ms |",
+            f"| ratio .tri / PNG | {tri / pil:.2f} |",
+            f"| encode, whole | {1e3 * whole:.0f} ms |",
+            f"| of which refinement | {1e3 * refine_only:.0f} ms "
+            f"({100 * refine_only / whole:.0f}%) |",
+            f"| `tri-encode --help`, warm cache | {1e3 * start:.0f} ms |", ""]
+    return "\n".join(out)
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="camera only, two densities")
+    args = parser.parse_args()
+    t0 = time.perf_counter()
+    densities = (0.005, 0.01) if args.quick else (0.003, 0.005, 0.01, 0.05)
+    rows = bits_table(images(args.quick), densities)
+    speed = decode_speed(skdata.camera())
+    start = help_start()
+    text = markdown(rows, speed, start, time.perf_counter() - t0)
+    (DOCS / "bench_format.md").write_text(text)
+    print(text)
+
+
+if __name__ == "__main__":
+    main()
