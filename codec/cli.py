@@ -175,7 +175,8 @@ def info(source, compare):
     meta = decoder.read_info(data)
     click.echo(f"{meta['width']}x{meta['height']}, {meta['channels']} channel(s), "
                f"{meta['dtype']}, colour transform {meta['transform']}, metric "
-               f"{meta['metric']}, step {meta['step']:g}, offset {meta['offset']:g}")
+               f"{meta['metric']}, step {meta['step']:g}, offset {meta['offset']:g}, "
+               f"position grid {meta['grid']}")
     total = 0
     click.echo("level  points  cumulative  bytes  bits/point")
     for k, (n, size) in enumerate(zip(meta["levels"], meta["level_bytes"])):

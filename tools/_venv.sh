@@ -8,8 +8,15 @@ if [ ! -x "$root/.venv/bin/python" ]; then
 fi
 stamp="$root/.venv/.installed-$extras"
 if [ ! -f "$stamp" ] || [ "$root/pyproject.toml" -nt "$stamp" ]; then
-    "$root/.venv/bin/python" -m pip install --quiet --upgrade pip
-    "$root/.venv/bin/python" -m pip install --quiet -e "$root[$extras]"
+    log="$root/.venv/install.log"
+    echo "installing the project into .venv (log: .venv/install.log)" >&2
+    # build-backend chatter goes to the log; it is shown only if the install fails
+    if ! { "$root/.venv/bin/python" -m pip install --quiet --upgrade pip &&
+           "$root/.venv/bin/python" -m pip install --quiet -e "$root[$extras]"; } >"$log" 2>&1
+    then
+        cat "$log" >&2
+        exit 1
+    fi
     touch "$stamp"
 fi
 PY="$root/.venv/bin/python"
