@@ -41,10 +41,16 @@ def uses_curvature(metric):
 
 
 @jit_inline
+def _keeps_sums(metric):
+    """Does the metric's score use the signed error sums (through sigma)?"""
+    return metric == MAES or metric == AVSS or metric == SVSAS
+
+
+@jit_inline
 def _sample(metric, fv, gv, e2, czdsum, sumf, match):
     """One channel of one pixel: its error, and the running per-pixel terms updated."""
     e = fv - gv
-    if abs(e) > 0.5:
+    if metric == JC and abs(e) > 0.5:
         match = False
     if metric == CZD and fv + gv != 0:
         czdsum += 1.0 - 2.0 * min(fv, gv) / (fv + gv)
@@ -54,19 +60,22 @@ def _sample(metric, fv, gv, e2, czdsum, sumf, match):
 
 
 @jit_inline
-def scan_span(f, curv, metric, y, lo, hi, g, r, dg, dr, den, stats, skip, grid, best, cand):
+def scan_span(f, curv, metric, channels, y, lo, hi, g, r, dg, dr, den, stats, skip, grid,
+              best, cand):
     """Add pixels ``lo..hi`` of row ``y`` to ``stats``; returns the best ``(key, pixel)``.
 
     ``g`` holds the plane values at ``lo`` and is stepped exactly (see
-    `codec.raster.plane_step`). The key is ``|e|``, or ``|e| / k`` for LMAE/LAVS. Only
-    pixels whose coordinates are multiples of ``grid`` can be candidates, and never those
-    in ``skip`` (vertex ``(x, y)`` rows).
+    `codec.raster.plane_step`); ``channels`` is ``g.shape[0]``, an argument so that a
+    caller can make it a constant. The key is ``|e|``, or ``|e| / k`` for LMAE/LAVS.
+    Only pixels whose coordinates are multiples of ``grid`` can be candidates, and never
+    those in ``skip`` (vertex ``(x, y)`` rows). Statistics the metric's score does not
+    read are left alone: with ``metric`` constant, the loop then carries only its own.
     """
-    channels = g.shape[0]
     width = f.shape[1]
+    sums = _keeps_sums(metric)
+    curved = metric == LMAE or metric == LAVS
     # Channel 0 lives in locals so the compiler can keep it in registers.
     g0, r0, dg0, dr0 = g[0], r[0], dg[0], dr[0]
-    n = 0.0
     sumabs = 0.0
     sse = 0.0
     matches = 0.0
@@ -78,20 +87,22 @@ def scan_span(f, curv, metric, y, lo, hi, g, r, dg, dr, den, stats, skip, grid, 
     maxabsk = stats[MAXABSK]
     for x in range(lo, hi + 1):
         e, e2, czdsum, sumf, match = _sample(metric, f[y, x, 0], g0, 0.0, czdsum, sumf, True)
-        sum0 += e
+        if sums:
+            sum0 += e
         for c in range(1, channels):
             e, e2, czdsum, sumf, match = _sample(metric, f[y, x, c], g[c], e2, czdsum, sumf,
                                                  match)
-            stats[SUM + c] += e
+            if sums:
+                stats[SUM + c] += e
         a = np.sqrt(e2) if channels > 1 else abs(f[y, x, 0] - g0)
-        n += 1.0
         sse += e2
-        sumabs += a
+        if metric == AVS or metric == AVSS:
+            sumabs += a
         if a > maxabs:
             maxabs = a
         if metric == JC and match:
             matches += 1.0
-        if metric == LMAE or metric == LAVS:
+        if curved:
             a = a / curv[y, x]
             sumabsk += a
             if a > maxabsk:
@@ -107,16 +118,23 @@ def scan_span(f, curv, metric, y, lo, hi, g, r, dg, dr, den, stats, skip, grid, 
         for c in range(1, channels):
             g[c], r[c] = pixel_step(g[c], r[c], dg[c], dr[c], den)
     g[0], r[0] = g0, r0
-    stats[SUM] += sum0
-    stats[COUNT] += n
-    stats[SUMABS] += sumabs
+    # Counts are small integers, exact in float64 whichever way they are summed.
+    stats[COUNT] += hi - lo + 1
     stats[SSE] += sse
-    stats[MATCH] += matches
-    stats[SUMABSK] += sumabsk
-    stats[CZDSUM] += czdsum
-    stats[SUMF] += sumf
     stats[MAXABS] = maxabs
-    stats[MAXABSK] = maxabsk
+    if sums:
+        stats[SUM] += sum0
+    if metric == AVS or metric == AVSS:
+        stats[SUMABS] += sumabs
+    if metric == JC:
+        stats[MATCH] += matches
+    if curved:
+        stats[SUMABSK] += sumabsk
+        stats[MAXABSK] = maxabsk
+    if metric == CZD:
+        stats[CZDSUM] += czdsum
+    if metric == SVSAM:
+        stats[SUMF] += sumf
     return best, cand
 
 
@@ -129,7 +147,7 @@ def _sigma(stats, n):
     return np.sqrt(max(var, 0.0))
 
 
-@jit_noalloc
+@jit_inline
 def score(metric, stats):
     """Metric value of a triangle from its statistics."""
     n = stats[COUNT]

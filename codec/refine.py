@@ -93,9 +93,12 @@ def heap_remove(heap, pos, k1, k2, n, t):
 
 # ---- scanning a triangle ----------------------------------------------------------
 
-@jit_noalloc
-def scan_triangle(mesh, st, t, width, height, metric):
-    """Recompute triangle ``t``'s statistics, score and candidate pixel."""
+@jit_inline
+def scan_triangle(mesh, st, t, width, height, metric, channels):
+    """Recompute triangle ``t``'s statistics, score and candidate pixel.
+
+    ``channels`` is the image's channel count (see `codec.metrics.scan_span`).
+    """
     tri, px, py, values = mesh.tri, mesh.px, mesh.py, st.values
     z, skip, stats, edges = st.z, st.skip, st.stats, st.edges
     # Element loops: a slice copy may allocate a temporary, which jit_noalloc forbids.
@@ -117,8 +120,9 @@ def scan_triangle(mesh, st, t, width, height, metric):
         if lo > hi:
             continue
         raster.plane_at(st.coefs, den, lo, y, st.q, st.r)
-        best, cand = metrics.scan_span(st.image, st.curv, metric, y, lo, hi, st.q, st.r, st.dq,
-                                       st.dr, den, stats, skip, st.grid[0], best, cand)
+        best, cand = metrics.scan_span(st.image, st.curv, metric, channels, y, lo, hi, st.q,
+                                       st.r, st.dq, st.dr, den, stats, skip, st.grid[0], best,
+                                       cand)
     _store_scan(st, t, cand, metric)
 
 
@@ -130,8 +134,8 @@ def _store_scan(st, t, cand, metric):
     st.sse[t] = st.stats[metrics.SSE]
 
 
-@jit_noalloc
-def _rescan(mesh, st, n_dirty, width, height, metric, track_err):
+@jit_inline
+def _rescan(mesh, st, n_dirty, width, height, metric, channels, track_err):
     """Rescan the ``n_dirty`` triangles on ``st.dirty`` and requeue them.
 
     The max-error heap is kept only when a rule needs it.
@@ -145,7 +149,7 @@ def _rescan(mesh, st, n_dirty, width, height, metric, track_err):
         if track_err:
             sizes[1] = heap_remove(eheap, eheap_pos, maxabs, maxabs, sizes[1], t)
         totals[0] -= sse[t]
-        scan_triangle(mesh, st, t, width, height, metric)
+        scan_triangle(mesh, st, t, width, height, metric, channels)
         totals[0] += sse[t]
         if st.cand[t] >= 0:
             sizes[0] = heap_push(heap, heap_pos, score, maxabs, sizes[0], t)
@@ -160,35 +164,52 @@ def _set_vertex_value(st, p, x, y):
 
 
 @jit_noalloc
-def _start(mesh, st, width, height, metric):
+def _start(mesh, st, width, height):
+    """Triangulate the corners and queue their triangles for scanning; returns how many."""
     delaunay.init_rectangle(mesh, width, height)
     for p in range(4):
         _set_vertex_value(st, p, mesh.px[p], mesh.py[p])
     for t in range(mesh.count[1]):
         st.dirty[t] = t
-    _rescan(mesh, st, mesh.count[1], width, height, metric, True)
+    return mesh.count[1]
 
 
-@jit_noalloc
-def _run(mesh, st, width, height, metric, max_points, target_sse, target_err, pause_at):
-    """Insert points until a stop rule holds (DONE) or ``pause_at`` points (PAUSED)."""
-    sizes = st.sizes
-    track_err = target_err >= 0
-    while True:
-        n = mesh.count[0]
-        if (n >= max_points or st.totals[0] <= target_sse or sizes[0] == 0
-                or (sizes[1] > 0 and st.maxabs[st.eheap[0]] <= target_err)):
-            return DONE
-        if n >= pause_at:
-            return PAUSED
-        t = st.heap[0]
-        pixel = st.cand[t]
-        x, y = pixel % width, pixel // width
-        mesh.px[n], mesh.py[n] = x, y
-        _set_vertex_value(st, n, x, y)
-        n_dirty = delaunay.insert(mesh, n, t, st.stack, st.dirty, st.is_dirty, 0)
-        mesh.count[0] = n + 1
-        _rescan(mesh, st, n_dirty, width, height, metric, track_err)
+def _make_run(metric, mono):
+    """The insertion kernel for one metric, single-channel images or any.
+
+    ``metric`` and, when ``mono``, the channel count are constants of the compiled code,
+    so its inlined pixel loop keeps only the work of that metric. Built at import for
+    each case; numba compiles a case when it is first run and caches it by those values.
+    """
+    @jit_noalloc
+    def run(mesh, st, width, height, n_dirty, max_points, target_sse, target_err, pause_at):
+        """Rescan the ``n_dirty`` triangles on ``st.dirty``, then insert points until a
+        stop rule holds (DONE) or ``pause_at`` points (PAUSED).
+        """
+        channels = 1 if mono else st.q.shape[0]
+        sizes = st.sizes
+        track_err = target_err >= 0
+        while True:
+            # One call site: the scan is inlined, and compiled, once.
+            _rescan(mesh, st, n_dirty, width, height, metric, channels, track_err)
+            n = mesh.count[0]
+            if (n >= max_points or st.totals[0] <= target_sse or sizes[0] == 0
+                    or (sizes[1] > 0 and st.maxabs[st.eheap[0]] <= target_err)):
+                return DONE
+            if n >= pause_at:
+                return PAUSED
+            t = st.heap[0]
+            pixel = st.cand[t]
+            x, y = pixel % width, pixel // width
+            mesh.px[n], mesh.py[n] = x, y
+            _set_vertex_value(st, n, x, y)
+            n_dirty = delaunay.insert(mesh, n, t, st.stack, st.dirty, st.is_dirty, 0)
+            mesh.count[0] = n + 1
+    return run
+
+
+_RUNS = {(metric, mono): _make_run(metric, mono)
+         for metric in range(len(metrics.METRICS)) for mono in (False, True)}
 
 
 # ---- one-row and one-column images ------------------------------------------------
@@ -201,9 +222,9 @@ def _scan_segment(st, pos, i, last, metric):
     st.skip[0, 0], st.skip[1, 0], st.skip[2, 0] = a, b, b
     st.stats[:] = 0.0
     den = raster.line_start(st.values[i], st.values[i + 1], a, b, a, st.q, st.r, st.dq, st.dr)
-    best, cand = metrics.scan_span(st.image, st.curv, metric, 0, a, b if last else b - 1,
-                                   st.q, st.r, st.dq, st.dr, den, st.stats, st.skip,
-                                   st.grid[0], 0.0, -1)
+    best, cand = metrics.scan_span(st.image, st.curv, metric, st.q.shape[0], 0, a,
+                                   b if last else b - 1, st.q, st.r, st.dq, st.dr, den,
+                                   st.stats, st.skip, st.grid[0], 0.0, -1)
     _store_scan(st, i, cand, metric)
 
 
@@ -329,9 +350,12 @@ class Refiner:
         if self.line:
             self._start_line()
         else:
+            self._run = _RUNS[self.metric, channels == 1]
             self.mesh = delaunay.empty_mesh(1024)
             self.state = self._new_state(1024)
-            _start(self.mesh, self.state, width, height, self.metric)
+            n_dirty = _start(self.mesh, self.state, width, height)
+            # A max-error target (0) keeps the max-error heap: it must start complete.
+            self._run(self.mesh, self.state, width, height, n_dirty, 4, -1.0, 0.0, 4)
 
     def _new_state(self, capacity):
         channels = self.image.shape[2]
@@ -392,8 +416,8 @@ class Refiner:
         while True:
             capacity = len(self.mesh.px)
             pause = min(capacity, self.n_points + max(4096, self.n_points // 4))
-            status = _run(self.mesh, self.state, self.width, self.height, self.metric,
-                          max_points, target_sse, target_err, pause)
+            status = self._run(self.mesh, self.state, self.width, self.height, 0, max_points,
+                               target_sse, target_err, pause)
             if progress is not None:
                 progress(self.n_points)
             if status == DONE:
