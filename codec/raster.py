@@ -77,56 +77,59 @@ def row_span(x0, y0, x1, y1, x2, y2, y, width, height):
 
 
 # Walking a triangle row by row: the edge crossings are stepped exactly by integer
-# additions, so a row costs no division but its plane start (see `plane_at`).
-EDGE_FIELDS = 6
-"""Per walked edge: dy, then x, rem, m, step, step_rem of `_crossing` (dx, ay if flat)."""
+# additions, so a row costs no division but its plane start (see `plane_at`). The walk
+# state is a tuple, not an array, so the compiler can keep it in registers.
+
+@jit_inline
+def _walk_edge(ax, ay, bx, by, y):
+    """Edge ``a -> b`` at row ``y``: dy, then x, rem, m, step, step_rem of `_crossing`
+    (dx, ay and zeros if flat)."""
+    dy = by - ay
+    if dy == 0:
+        return dy, bx - ax, ay, dy, dy, dy
+    x, rem, m, step, step_rem = _crossing(ax, ay, bx, by, y)
+    return dy, x, rem, m, step, step_rem
 
 
 @jit_inline
-def _walk_edge(edges, i, ax, ay, bx, by, y):
-    edges[i, 0] = by - ay
-    if by == ay:
-        edges[i, 1], edges[i, 2] = bx - ax, ay
-    else:
-        x, rem, m, step, step_rem = _crossing(ax, ay, bx, by, y)
-        edges[i, 1], edges[i, 2], edges[i, 3], edges[i, 4], edges[i, 5] = x, rem, m, step, step_rem
-
-
-@jit_inline
-def walk_start(x0, y0, x1, y1, x2, y2, y, edges):
+def walk_start(x0, y0, x1, y1, x2, y2, y):
     """Start walking the edges of triangle ``(v0, v1, v2)`` at row ``y``.
 
-    ``edges`` is scratch of shape (3, `EDGE_FIELDS`); `walk_span` then gives the row's
-    `row_span` and `walk_next` moves to the next row.
+    Returns the walk state: `walk_span` gives its row's `row_span`, `walk_next` the
+    state one row down.
     """
-    _walk_edge(edges, 0, x0, y0, x1, y1, y)
-    _walk_edge(edges, 1, x1, y1, x2, y2, y)
-    _walk_edge(edges, 2, x2, y2, x0, y0, y)
+    return (_walk_edge(x0, y0, x1, y1, y), _walk_edge(x1, y1, x2, y2, y),
+            _walk_edge(x2, y2, x0, y0, y))
 
 
 @jit_inline
 def walk_span(edges, y, width, height):
     """`row_span` of the walked triangle at its current row ``y``."""
     lo, hi = 0, width - 1
-    for i in range(3):
-        if edges[i, 0] == 0:
-            a, b = _flat_bound(edges[i, 1], edges[i, 2], y, height)
+    for e in edges:
+        if e[0] == 0:
+            a, b = _flat_bound(e[1], e[2], y, height)
         else:
-            a, b = _cross_bound(edges[i, 0], edges[i, 1], edges[i, 2], width)
+            a, b = _cross_bound(e[0], e[1], e[2], width)
         lo, hi = max(lo, a), min(hi, b)
     return lo, hi
 
 
 @jit_inline
+def _edge_next(e):
+    dy, x, rem, m, step, step_rem = e
+    if dy == 0:
+        return e
+    x, rem = x + step, rem + step_rem
+    if rem >= m:
+        x, rem = x + 1, rem - m
+    return dy, x, rem, m, step, step_rem
+
+
+@jit_inline
 def walk_next(edges):
-    """Move the walked edges one row down."""
-    for i in range(3):
-        if edges[i, 0] != 0:
-            edges[i, 1] += edges[i, 4]
-            edges[i, 2] += edges[i, 5]
-            if edges[i, 2] >= edges[i, 3]:
-                edges[i, 2] -= edges[i, 3]
-                edges[i, 1] += 1
+    """The walk state one row down."""
+    return _edge_next(edges[0]), _edge_next(edges[1]), _edge_next(edges[2])
 
 
 @jit_inline
@@ -218,7 +221,6 @@ def _draw(points, values, triangles, out):
     height, width, channels = out.shape
     z = np.empty((3, channels), np.int64)
     coefs = np.empty((3, channels), np.int64)
-    edges = np.empty((3, EDGE_FIELDS), np.int64)
     q = np.empty(channels, np.int64)
     r = np.empty(channels, np.int64)
     dq = np.empty(channels, np.int64)
@@ -227,10 +229,10 @@ def _draw(points, values, triangles, out):
         x0, y0, x1, y1, x2, y2 = triangle_values(points, values, triangles, t, z)
         den = plane_setup(x0, y0, x1, y1, x2, y2, z, coefs, dq, dr)
         top = max(min(y0, y1, y2), 0)
-        walk_start(x0, y0, x1, y1, x2, y2, top, edges)
+        edges = walk_start(x0, y0, x1, y1, x2, y2, top)
         for y in range(top, min(max(y0, y1, y2), height - 1) + 1):
             lo, hi = walk_span(edges, y, width, height)
-            walk_next(edges)
+            edges = walk_next(edges)
             if lo > hi:
                 continue
             plane_at(coefs, den, lo, y, q, r)

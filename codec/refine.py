@@ -21,7 +21,7 @@ from ._jit import jit_inline, jit_noalloc
 
 State = namedtuple("State", "image curv values cand score maxabs sse heap heap_pos eheap "
                             "eheap_pos dirty is_dirty stack totals sizes z skip q r dq dr stats "
-                            "coefs edges grid")
+                            "coefs grid")
 
 DONE = 0
 PAUSED = 1
@@ -100,7 +100,7 @@ def scan_triangle(mesh, st, t, width, height, metric, channels):
     ``channels`` is the image's channel count (see `codec.metrics.scan_span`).
     """
     tri, px, py, values = mesh.tri, mesh.px, mesh.py, st.values
-    z, skip, stats, edges = st.z, st.skip, st.stats, st.edges
+    z, skip, stats = st.z, st.skip, st.stats
     # Element loops: a slice copy may allocate a temporary, which jit_noalloc forbids.
     for i in range(3):
         v = tri[3 * t + i]
@@ -110,13 +110,13 @@ def scan_triangle(mesh, st, t, width, height, metric, channels):
     x0, y0, x1, y1, x2, y2 = skip[0, 0], skip[0, 1], skip[1, 0], skip[1, 1], skip[2, 0], skip[2, 1]
     den = raster.plane_setup(x0, y0, x1, y1, x2, y2, z, st.coefs, st.dq, st.dr)
     top = min(y0, y1, y2)
-    raster.walk_start(x0, y0, x1, y1, x2, y2, top, edges)
+    edges = raster.walk_start(x0, y0, x1, y1, x2, y2, top)
     for i in range(stats.shape[0]):
         stats[i] = 0.0
     best, cand = 0.0, -1
     for y in range(top, max(y0, y1, y2) + 1):
         lo, hi = raster.walk_span(edges, y, width, height)
-        raster.walk_next(edges)
+        edges = raster.walk_next(edges)
         if lo > hi:
             continue
         raster.plane_at(st.coefs, den, lo, y, st.q, st.r)
@@ -371,7 +371,7 @@ class Refiner:
             np.zeros(channels, np.int64), np.zeros(channels, np.int64),
             np.zeros(channels, np.int64), np.zeros(channels, np.int64),
             np.zeros(metrics.SUM + channels), np.zeros((3, channels), np.int64),
-            np.zeros((3, raster.EDGE_FIELDS), np.int64), np.array([self.grid], np.int64))
+            np.array([self.grid], np.int64))
 
     def _grow(self, capacity):
         old, mesh = self.state, self.mesh
