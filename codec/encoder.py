@@ -191,6 +191,7 @@ class _Prefixes:
         self.height, self.width = image.shape[:2]
         self.n_corners = len(fmt.corners(self.width, self.height))
         self.fitted = fitted and self.width > 1 and self.height > 1
+        self._last_fit = (None, None)
         self.factor = 1.0
         if self.fitted and image.dtype.kind != "f":
             # integer samples: a coarser value step costs almost nothing against the
@@ -202,22 +203,28 @@ class _Prefixes:
         self.quantizer = quantizer.coarser(self.factor)
 
     def _fitted_rmse(self, n):
-        points, triangles = self._mesh(n)
-        values = fit.least_squares_values(points, triangles, self.coded, self.res.values[:n])
+        points, triangles, fitted = self._fit(n)
+        values = fit.on_grid(fitted, self.coded)
         drawn = raster.rasterize(points, values, triangles, self.width, self.height)
         return float(np.sqrt(np.mean((drawn - self.coded) ** 2)))
 
-    def _mesh(self, n):
-        _, triangles = delaunay.triangulate(self.res.points[self.n_corners:n], self.width,
-                                            self.height)
-        return self.res.points[:n], triangles
+    def _fit(self, n):
+        """Points, triangles and least-squares values of the first ``n`` points.
+
+        The last answer is kept: the full mesh is asked for twice (step choice, file).
+        """
+        if self._last_fit[0] != n:
+            points = self.res.points[:n]
+            _, triangles = delaunay.triangulate(points[self.n_corners:], self.width,
+                                                self.height)
+            fitted = fit.least_squares_fit(points, triangles, self.coded, self.res.values[:n])
+            self._last_fit = (n, (points, triangles, fitted))
+        return self._last_fit[1]
 
     def values(self, n):
         if not self.fitted:
             return self.res.values[:n]
-        points, triangles = self._mesh(n)
-        return fit.least_squares_values(points, triangles, self.coded, self.res.values[:n],
-                                        self.factor)
+        return fit.on_grid(self._fit(n)[2], self.coded, self.factor)
 
     def data(self, n, values):
         q = self.quantizer

@@ -90,9 +90,8 @@ def _conjugate_gradients(tri, blocks, rhs, x, iterations, tolerance):
     return x
 
 
-def least_squares_values(points, triangles, image, start, scale=1.0, iterations=500,
-                         tolerance=1e-7):
-    """Vertex values minimising the squared error of the planes, rounded and clipped.
+def least_squares_fit(points, triangles, image, start, iterations=500, tolerance=1e-7):
+    """Vertex values minimising the squared error of the planes over all pixels.
 
     Parameters
     ----------
@@ -104,13 +103,11 @@ def least_squares_values(points, triangles, image, start, scale=1.0, iterations=
     start : ndarray, shape (n, channels)
         Initial values (the image at the vertices), also the fallback for a channel
         where the solver fails.
-    scale : float
-        The values are returned in units of ``scale`` coded steps.
 
     Returns
     -------
-    ndarray of int64, shape (n, channels)
-        ``fit / scale`` rounded half up, clipped to each channel's range in ``image``.
+    ndarray of float64, shape (n, channels)
+        The fit, in coded steps; see `on_grid` for values a file can hold.
     """
     points = np.asarray(points, np.int64)
     tri = np.ascontiguousarray(triangles, np.int64)
@@ -118,13 +115,20 @@ def least_squares_values(points, triangles, image, start, scale=1.0, iterations=
     blocks = np.zeros((len(tri), 3, 3))
     rhs = np.zeros((n, channels))
     _normal_equations(tri, points[:, 0].copy(), points[:, 1].copy(), image, blocks, rhs)
-    out = np.empty((n, channels), np.int64)
+    out = np.empty((n, channels))
     for ch in range(channels):
         x = _conjugate_gradients(tri, blocks, np.ascontiguousarray(rhs[:, ch]),
                                  np.asarray(start[:, ch], np.float64).copy(), iterations,
                                  tolerance)
-        if not np.isfinite(x).all():
-            x = np.asarray(start[:, ch], np.float64)
-        lo, hi = image[:, :, ch].min() / scale, image[:, :, ch].max() / scale
-        out[:, ch] = np.floor(np.clip(x / scale, np.floor(lo), np.ceil(hi)) + 0.5)
+        out[:, ch] = x if np.isfinite(x).all() else start[:, ch]
     return out
+
+
+def on_grid(values, image, scale=1.0):
+    """``values / scale`` rounded half up and clipped to each channel's range in ``image``.
+
+    Returns int64 vertex values in units of ``scale`` coded steps.
+    """
+    lo = np.floor(image.min(axis=(0, 1)) / scale)
+    hi = np.ceil(image.max(axis=(0, 1)) / scale)
+    return np.floor(np.clip(values / scale, lo, hi) + 0.5).astype(np.int64)
