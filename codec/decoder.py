@@ -112,7 +112,7 @@ class Decoder:
             indices = np.cumsum(gaps + 1) - 1
             if indices[-1] >= cells:
                 raise TriFormatError(f"level {k}: point position outside the image")
-            xy = np.stack([indices % h.grid_width, indices // h.grid_width], axis=1) * h.grid
+            xy = h.grid_position(indices)
         residuals = fmt.unzigzag(values_u)
         values = self._mesh.predict(xy) + residuals
         if np.abs(values).max(initial=0) >= fmt.MAX_CODED:
@@ -216,6 +216,7 @@ def read_info(data, max_pixels=fmt.MAX_PIXELS):
         "dtype": str(h.dtype), "transform": ["none", "YCoCg-R"][h.transform],
         "metric": METRICS[h.metric] if h.metric < len(METRICS) else f"unknown ({h.metric})",
         "step": h.step, "offset": h.offset,
-        "grid": h.grid, "points": h.n_points, "levels": list(h.levels), "level_bytes": list(dec.level_bytes),
+        "grid": h.grid, "points": h.n_points, "levels": list(h.levels),
+        "level_bytes": list(dec.level_bytes),
         "complete": dec.ended, "bytes": len(data),
     }

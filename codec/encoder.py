@@ -44,7 +44,7 @@ def write(points, values, header):
     start = 0
     for size in header.levels:
         xy, vals = points[start:start + size], values[start:start + size]
-        indices = grid_indices(xy, header)
+        indices = header.grid_index(xy)
         order = np.argsort(indices, kind="stable")
         xy, vals, indices = xy[order], vals[order], indices[order]
         # level 0 is the corners, in corner order: only their values are coded
@@ -56,12 +56,6 @@ def write(points, values, header):
         start += size
     out.append(fmt.pack_chunk(fmt.CHUNK_END, b""))
     return b"".join(out)
-
-
-def grid_indices(xy, header):
-    """Index of each point on the position grid (row-major), as the file codes it."""
-    g = header.grid
-    return (xy[:, 1] // g) * header.grid_width + xy[:, 0] // g
 
 
 def decoded_image(points, values, quantizer, width, height):

@@ -139,6 +139,15 @@ class Header:
     def grid_height(self):
         return (self.height - 1) // self.grid + 1
 
+    def grid_index(self, xy):
+        """Row-major index on the position grid of each ``(x, y)`` grid point."""
+        return (xy[:, 1] // self.grid) * self.grid_width + xy[:, 0] // self.grid
+
+    def grid_position(self, index):
+        """``(x, y)`` pixels of grid indices: the inverse of `grid_index`."""
+        return np.stack([index % self.grid_width, index // self.grid_width], axis=1) * \
+            self.grid
+
 
 def corners(width, height):
     """The image corners in file order, without repeats: (0,0), (w-1,0), (0,h-1), (w-1,h-1)."""

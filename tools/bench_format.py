@@ -55,7 +55,7 @@ def level_streams(data):
     streams, start = [], 0
     for size in info["levels"]:
         xy, vals = points[start:start + size], coded[start:start + size]
-        gaps = np.diff(encoder.grid_indices(xy, header), prepend=-1) - 1 if start else \
+        gaps = np.diff(header.grid_index(xy), prepend=-1) - 1 if start else \
             np.zeros(0, np.int64)
         streams.append((gaps, fmt.zigzag(vals - mesh.predict(xy))))
         mesh.add(xy, vals)
