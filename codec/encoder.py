@@ -228,9 +228,10 @@ class _Prefixes:
         return write(self.res.points[:n], values, header)
 
     def meets_targets(self, n, values):
-        decoded = decoded_image(self.res.points[:n], values, self.quantizer, self.width,
-                                self.height)
-        return self.targets.met(self.image, decoded)
+        """Do the fitted ``values`` of the first ``n`` points meet the targets, decoded?"""
+        points, triangles, _ = self._fit(n)  # the mesh the fit was made on
+        drawn = raster.rasterize(points, values, triangles, self.width, self.height)
+        return self.targets.met(self.image, self.quantizer.inverse(drawn))
 
     def best(self, max_bytes):
         n = len(self.res.points)
