@@ -13,10 +13,11 @@ MIN_BITS_PER_POINT = 6  # no file here has cost less: bounds the points a byte b
 GRID_DENSITY = 0.012
 """A point or byte budget expected to give fewer points than this share of the pixels
 puts new points on a 2-pixel grid: positions then cost about 2 bits less, which buys
-20-25% more points in the same bytes. Measured on camera, astronaut and coffee (gray): +0.5-0.8 dB at 0.03-0.05 bpp,
-+0.2-0.6 dB at 0.1 bpp, -0.1..+0.2 dB at 0.15 bpp, -0.1..-0.4 dB at 0.25 bpp."""
+20-25% more points in the same bytes. Measured on camera, astronaut and coffee (gray):
++0.5-0.8 dB at 0.03-0.05 bpp, +0.2-0.6 dB at 0.1 bpp, -0.1..+0.2 dB at 0.15 bpp,
+-0.1..-0.4 dB at 0.25 bpp."""
 TYPICAL_BITS_PER_POINT = 14  # to guess the points a byte budget buys (12-16 measured)
-LEVEL_GROWTH = 8.0  # x2 levels cost 20% more bytes on camera at 1%, x4 10%, x8 4.6%
+LEVEL_GROWTH = 8.0  # camera at 1%: x2 levels cost 9.9% more than one level, x4 6.8%, x8 5.7%
 
 
 def level_sizes(n_points, n_corners, growth=LEVEL_GROWTH):

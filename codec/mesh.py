@@ -83,4 +83,3 @@ class ProgressiveMesh:
         if self.line:
             return np.zeros((0, 3), np.int32)
         return delaunay.mesh_triangles(self.mesh)
-
