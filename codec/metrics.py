@@ -60,75 +60,101 @@ def _sample(metric, fv, gv, e2, czdsum, sumf, match):
 
 
 @jit_inline
+def _pixel(f, curv, metric, channels, y, x, g0, g, r, dg, dr, den, stats, acc, skip, grid,
+           best, cand):
+    """Pixel ``(x, y)`` of `scan_span`, where channel 0's plane is ``g0`` (the others' are
+    in ``g``, stepped here). Returns the accumulators ``acc`` and the best ``(key, pixel)``
+    updated."""
+    sse, sumabs, maxabs, matches, sumabsk, maxabsk, czdsum, sumf, sum0 = acc
+    e, e2, czdsum, sumf, match = _sample(metric, f[y, x, 0], g0, 0, czdsum, sumf, True)
+    sum0 += e
+    for c in range(1, channels):
+        e, e2, czdsum, sumf, match = _sample(metric, f[y, x, c], g[c], e2, czdsum, sumf,
+                                             match)
+        if _keeps_sums(metric):
+            stats[SUM + c] += e
+        g[c], r[c] = pixel_step(g[c], r[c], dg[c], dr[c], den)
+    a = np.sqrt(e2) if channels > 1 else abs(f[y, x, 0] - g0)
+    sse += e2
+    sumabs += a
+    maxabs = max(maxabs, a)
+    if metric == JC and match:
+        matches += 1.0
+    if metric == LMAE or metric == LAVS:
+        a = a / curv[y, x]
+        sumabsk += a
+        maxabsk = max(maxabsk, a)
+    if a > best and x % grid == 0 and y % grid == 0:
+        vertex = False
+        for i in range(skip.shape[0]):
+            if skip[i, 0] == x and skip[i, 1] == y:
+                vertex = True
+        if not vertex:
+            best, cand = a, y * f.shape[1] + x
+    return (sse, sumabs, maxabs, matches, sumabsk, maxabsk, czdsum, sumf, sum0), best, cand
+
+
+@jit_inline
+def _merge(a, b):
+    """Two pixel chains' accumulators as one."""
+    return (a[0] + b[0], a[1] + b[1], max(a[2], b[2]), a[3] + b[3], a[4] + b[4],
+            max(a[5], b[5]), a[6] + b[6], a[7] + b[7], a[8] + b[8])
+
+
+@jit_inline
+def _zero(f):
+    """Zero of the type of an error square: int64 for integer images, summed exactly."""
+    v = f[0, 0, 0]
+    return v - v
+
+
+@jit_inline
 def scan_span(f, curv, metric, channels, y, lo, hi, g, r, dg, dr, den, stats, skip, grid,
               best, cand):
     """Add pixels ``lo..hi`` of row ``y`` to ``stats``; returns the best ``(key, pixel)``.
 
-    ``g`` holds the plane values at ``lo`` and is stepped exactly (see
-    `codec.raster.plane_step`); ``channels`` is ``g.shape[0]``, an argument so that a
-    caller can make it a constant. The key is ``|e|``, or ``|e| / k`` for LMAE/LAVS.
-    Only pixels whose coordinates are multiples of ``grid`` can be candidates, and never
-    those in ``skip`` (vertex ``(x, y)`` rows). Statistics the metric's score does not
-    read are left alone: with ``metric`` constant, the loop then carries only its own.
+    ``g`` holds the plane values at ``lo`` (stepped exactly, see `codec.raster.pixel_step`,
+    and left undefined); ``channels`` is ``g.shape[0]``, an argument so that a caller can
+    make it a constant. The key is ``|e|``, or ``|e| / k`` for LMAE/LAVS; ties go to the
+    first pixel. Only pixels whose coordinates are multiples of ``grid`` can be
+    candidates, and never those in ``skip`` (vertex ``(x, y)`` rows). Statistics the
+    metric's score does not read are left alone: with ``metric`` constant, the compiler
+    drops their work.
     """
-    width = f.shape[1]
-    sums = _keeps_sums(metric)
-    curved = metric == LMAE or metric == LAVS
-    # Channel 0 lives in locals so the compiler can keep it in registers.
-    g0, r0, dg0, dr0 = g[0], r[0], dg[0], dr[0]
-    sumabs = 0.0
-    sse = 0.0
-    matches = 0.0
-    sumabsk = 0.0
-    czdsum = 0.0
-    sumf = 0.0
-    sum0 = 0.0
-    maxabs = stats[MAXABS]
-    maxabsk = stats[MAXABSK]
-    for x in range(lo, hi + 1):
-        e, e2, czdsum, sumf, match = _sample(metric, f[y, x, 0], g0, 0.0, czdsum, sumf, True)
-        if sums:
-            sum0 += e
-        for c in range(1, channels):
-            e, e2, czdsum, sumf, match = _sample(metric, f[y, x, c], g[c], e2, czdsum, sumf,
-                                                 match)
-            if sums:
-                stats[SUM + c] += e
-        a = np.sqrt(e2) if channels > 1 else abs(f[y, x, 0] - g0)
-        sse += e2
-        if metric == AVS or metric == AVSS:
-            sumabs += a
-        if a > maxabs:
-            maxabs = a
-        if metric == JC and match:
-            matches += 1.0
-        if curved:
-            a = a / curv[y, x]
-            sumabsk += a
-            if a > maxabsk:
-                maxabsk = a
-        if a > best and x % grid == 0 and y % grid == 0:
-            vertex = False
-            for i in range(skip.shape[0]):
-                if skip[i, 0] == x and skip[i, 1] == y:
-                    vertex = True
-            if not vertex:
-                best, cand = a, y * width + x
-        g0, r0 = pixel_step(g0, r0, dg0, dr0, den)
-        for c in range(1, channels):
-            g[c], r[c] = pixel_step(g[c], r[c], dg[c], dr[c], den)
-    g[0], r[0] = g0, r0
+    # Channel 0 is walked as two chains, even and odd pixels, each stepping two pixels
+    # at a time in locals: the chains' additions overlap instead of waiting on each
+    # other. For integer images the squares are summed in int64, exact in any order;
+    # float images' sums may differ from a one-chain sum in the last bits.
+    dg0, dr0 = dg[0], dr[0]
+    ga, ra = g[0], r[0]
+    gb, rb = pixel_step(ga, ra, dg0, dr0, den)
+    dg2, dr2 = pixel_step(2 * dg0, dr0, 0, dr0, den)
+    acc_a = (_zero(f), 0.0, stats[MAXABS], 0.0, 0.0, stats[MAXABSK], 0.0, 0.0, 0.0)
+    acc_b = acc_a
+    x = lo
+    while x < hi:
+        acc_a, best, cand = _pixel(f, curv, metric, channels, y, x, ga, g, r, dg, dr, den,
+                                   stats, acc_a, skip, grid, best, cand)
+        acc_b, best, cand = _pixel(f, curv, metric, channels, y, x + 1, gb, g, r, dg, dr,
+                                   den, stats, acc_b, skip, grid, best, cand)
+        ga, ra = pixel_step(ga, ra, dg2, dr2, den)
+        gb, rb = pixel_step(gb, rb, dg2, dr2, den)
+        x += 2
+    if x == hi:
+        acc_a, best, cand = _pixel(f, curv, metric, channels, y, x, ga, g, r, dg, dr, den,
+                                   stats, acc_a, skip, grid, best, cand)
+    sse, sumabs, maxabs, matches, sumabsk, maxabsk, czdsum, sumf, sum0 = _merge(acc_a, acc_b)
     # Counts are small integers, exact in float64 whichever way they are summed.
     stats[COUNT] += hi - lo + 1
     stats[SSE] += sse
     stats[MAXABS] = maxabs
-    if sums:
+    if _keeps_sums(metric):
         stats[SUM] += sum0
     if metric == AVS or metric == AVSS:
         stats[SUMABS] += sumabs
     if metric == JC:
         stats[MATCH] += matches
-    if curved:
+    if metric == LMAE or metric == LAVS:
         stats[SUMABSK] += sumabsk
         stats[MAXABSK] = maxabsk
     if metric == CZD:

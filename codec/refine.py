@@ -291,20 +291,38 @@ class Refinement:
     max_error: float
 
 
+# Integer-valued images are scanned in the smallest of these types that holds them: the
+# scans then read up to 8x less memory than float64, which is what big images wait on.
+_COMPACT_TYPES = (np.uint8, np.int16, np.int32)
+
+
 def _image3(image):
+    """The image as a C-contiguous (h, w, channels) array the kernels read, validated."""
     arr = np.asarray(image)
     if arr.ndim == 2:
         arr = arr[:, :, None]
     if arr.ndim != 3 or arr.shape[2] < 1 or arr.size == 0:
         raise ValueError(f"expected an (h, w) or (h, w, channels) image, got shape {arr.shape}")
-    if not (np.issubdtype(arr.dtype, np.integer) or np.issubdtype(arr.dtype, np.floating)):
+    if np.issubdtype(arr.dtype, np.integer):
+        lo, hi = int(arr.min()), int(arr.max())
+    elif np.issubdtype(arr.dtype, np.floating):
+        arr = np.ascontiguousarray(arr, dtype=np.float64)
+        if not np.isfinite(arr).all():
+            raise ValueError("image has NaN or infinite values")
+        lo, hi = float(arr.min()), float(arr.max())
+        if not (np.floor(arr) == arr).all():
+            lo = hi = None
+    else:
         raise ValueError(f"unsupported image dtype {arr.dtype}")
-    f = np.ascontiguousarray(arr, dtype=np.float64)
-    if not np.isfinite(f).all():
-        raise ValueError("image has NaN or infinite values")
-    if np.abs(f).max() >= 2.0 ** 31:
+    if lo is not None:
+        if max(-lo, hi) >= 2 ** 31:
+            raise ValueError("image values must lie within +-2**31 in the coded domain")
+        for t in _COMPACT_TYPES:
+            if np.iinfo(t).min <= lo and hi <= np.iinfo(t).max:
+                return np.ascontiguousarray(arr, dtype=t)
+    if np.abs(arr).max() >= 2.0 ** 31:
         raise ValueError("image values must lie within +-2**31 in the coded domain")
-    return f
+    return arr
 
 
 def _targets(f, points, density, rmse, psnr, max_error, peak):
