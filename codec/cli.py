@@ -73,18 +73,21 @@ def _encode_file(src, dst, options, show_progress):
               help="Bound on every channel of every decoded pixel.")
 @click.option("--bytes", "max_bytes", type=click.IntRange(min=1),
               help="The best file that fits this many bytes.")
+@click.option("--effort", type=click.IntRange(min=0), default=encoder.DEFAULT_EFFORT,
+              show_default=True,
+              help="Passes moving the points to better pixels: slower, sharper (0: none).")
 @click.option("-j", "--jobs", type=click.IntRange(min=1), default=1, show_default=True,
               help="Processes for several inputs.")
 @click.option("-q", "--quiet", is_flag=True, help="No progress bar and no summary.")
 @_one_line_errors
-def encode(inputs, output, metric, points, density, rmse, psnr, max_error, max_bytes, jobs,
-           quiet):
+def encode(inputs, output, metric, points, density, rmse, psnr, max_error, max_bytes, effort,
+           jobs, quiet):
     """Encode images (PNG, TIFF, ... or .npy grids) as .tri files.
 
     With no stop rule the encoder keeps 1% of the pixels.
     """
     options = dict(metric=metric, points=points, density=density, rmse=rmse, psnr=psnr,
-                   max_error=max_error, max_bytes=max_bytes)
+                   max_error=max_error, max_bytes=max_bytes, effort=effort)
     if len(inputs) == 1 and not os.path.isdir(output):
         pairs = [(inputs[0], output)]
     else:

@@ -1,7 +1,9 @@
 """Image -> .tri bytes: quantize, refine, check the decoded result, write the levels."""
+import dataclasses
+
 import numpy as np
 
-from . import delaunay, entropy, fit, quantize, raster
+from . import delaunay, entropy, fit, quantize, raster, relocate
 from . import format as fmt
 from .mesh import ProgressiveMesh
 from .metrics import METRICS, metric_id
@@ -18,6 +20,12 @@ puts new points on a 2-pixel grid: positions then cost about 2 bits less, which 
 -0.1..-0.4 dB at 0.25 bpp."""
 TYPICAL_BITS_PER_POINT = 14  # to guess the points a byte budget buys (12-16 measured)
 LEVEL_GROWTH = 8.0  # camera at 1%: x2 levels cost 9.9% more than one level, x4 6.8%, x8 5.7%
+DEFAULT_EFFORT = 3
+"""Passes of vertex relocation (`codec.relocate`) after refinement, for fitted values:
++1.3-2.6 dB at equal bytes on camera, astronaut and coffee at 0.4-2% of the pixels,
+for 1-7 s; the earlier progressive levels get 0.4-1.3 dB worse."""
+RELOCATE_RADIUS = 2  # candidates up to 2 grid steps away: +1.94 dB mean against +1.64 at 1
+RELOCATE_TRIES = 2  # relocations at fewer points when one pushes a file over max_bytes
 
 
 def level_sizes(n_points, n_corners, growth=LEVEL_GROWTH):
@@ -90,7 +98,9 @@ class _Targets:
         return self.rmse is not None or self.max_error is not None
 
 
-def _validate(points, density, rmse, psnr, max_error, max_bytes):
+def _validate(points, density, rmse, psnr, max_error, max_bytes, effort):
+    if int(effort) != effort or effort < 0:
+        raise ValueError(f"effort must be a non-negative integer, got {effort}")
     for name, value in (("points", points), ("rmse", rmse), ("max_error", max_error),
                         ("max_bytes", max_bytes)):
         if value is not None and not (np.isfinite(value) and value >= 0):
@@ -102,7 +112,7 @@ def _validate(points, density, rmse, psnr, max_error, max_bytes):
 
 
 def encode(image, *, metric=None, points=None, density=None, rmse=None, psnr=None,
-           max_error=None, max_bytes=None, progress=None):
+           max_error=None, max_bytes=None, effort=DEFAULT_EFFORT, progress=None):
     """Encode an image or elevation grid as .tri bytes.
 
     Parameters
@@ -121,12 +131,15 @@ def encode(image, *, metric=None, points=None, density=None, rmse=None, psnr=Non
         every channel of every pixel.
     max_bytes : int, optional
         The largest file (the most points) that fits this many bytes.
+    effort : int
+        Passes of vertex relocation once the point count is chosen (0: none, fastest).
+        Not done under ``max_error`` (its values are not refitted).
     progress : callable, optional
         Called with the number of points chosen so far.
 
     With no rule at all the encoder stops at 1% of the pixels.
     """
-    _validate(points, density, rmse, psnr, max_error, max_bytes)
+    _validate(points, density, rmse, psnr, max_error, max_bytes, effort)
     image = quantize.check_image(image)
     targets = _Targets(image, rmse, psnr, max_error)
     quantizer = quantize.choose(image, max_error, targets.rmse)
@@ -170,14 +183,15 @@ def encode(image, *, metric=None, points=None, density=None, rmse=None, psnr=Non
             break
     res = refiner.result()
     return _Prefixes(res, coded, image, quantizer, targets, metric_id(metric), grid,
-                     fitted=max_error is None).best(max_bytes)
+                     fitted=max_error is None).best(max_bytes, int(effort))
 
 
 class _Prefixes:
     """Files made of the first n refined points, and the choice of n.
 
     Vertex values are refitted by least squares for every prefix, unless a max-error
-    bound is asked for (the fit lowers the squared error, not the largest one).
+    bound is asked for (the fit lowers the squared error, not the largest one). Once n is
+    chosen, the points of the fitted file are relocated (`best`).
     """
 
     def __init__(self, res, coded, image, quantizer, targets, metric, grid, fitted):
@@ -234,7 +248,36 @@ class _Prefixes:
         drawn = raster.rasterize(points, values, triangles, self.width, self.height)
         return self.targets.met(self.image, self.quantizer.inverse(drawn))
 
-    def best(self, max_bytes):
+    def best(self, max_bytes, effort):
+        """The file: the best prefix, its points then relocated by ``effort`` passes."""
+        n, data = self._best_prefix(max_bytes)
+        if not self.fitted or effort == 0:
+            return data
+        plain = self.res
+        for _ in range(RELOCATE_TRIES):
+            points = relocate.relocate(self.coded, plain.points[:n], grid=self.grid,
+                                       passes=effort, radius=RELOCATE_RADIUS)
+            at_points = self.coded[points[:, 1], points[:, 0]]
+            self._use(dataclasses.replace(plain, points=points,
+                                          values=np.floor(at_points + 0.5).astype(np.int64)))
+            values = self.values(n)
+            if self.targets.any() and not self.meets_targets(n, values):
+                self._use(plain)  # the plain file is known to meet them
+                return data
+            moved = self.data(n, values)
+            if max_bytes is None or len(moved) <= max_bytes:
+                return moved
+            # relocated points cost about 1% more: retry with fewer, with a margin
+            n = max(self.n_corners, min(n - 1, int(0.995 * n * max_bytes / len(moved))))
+        return self._best_prefix(max_bytes)[1]  # the relocated prefix that fits
+
+    def _use(self, res):
+        self.res = res
+        self._last_fit = (None, None)
+
+    def _best_prefix(self, max_bytes):
+        """The prefix length and file: the fewest points meeting the targets, or the most
+        that fit ``max_bytes``."""
         n = len(self.res.points)
         values = self.values(n)
         if self.fitted and self.targets.any():
@@ -253,7 +296,7 @@ class _Prefixes:
                         lo = mid
         data = self.data(n, values)
         if max_bytes is None or len(data) <= max_bytes:
-            return data
+            return n, data
         lo, hi = self.n_corners, n  # the largest prefix that fits, by bisection
         best = self.data(lo, self.values(lo))
         if len(best) > max_bytes:
@@ -266,7 +309,7 @@ class _Prefixes:
                 lo, best = mid, candidate
             else:
                 hi = mid
-        return best
+        return lo, best
 
 
 __all__ = ["DEFAULT_METRIC", "METRICS", "encode", "level_sizes"]

@@ -165,3 +165,37 @@ def curvature(f):
                 acc += lap * lap
             out[y, x] = math.sqrt(acc) + 1
     return out
+
+
+def plane_sse(points, triangles, values, image):
+    """Squared error of the float planes through ``values`` (n, channels) over ``image``
+    (h, w, channels), each pixel taken from the triangle that owns it (`owner_side`).
+
+    Vectorized over the pixels of each triangle; asserts every pixel is owned once.
+    """
+    h, w, _ = image.shape
+    ys, xs = np.mgrid[0:h, 0:w]
+    sx = np.where(xs == w - 1, -1, 1)
+    sy = np.where(ys == h - 1, -1, 1)
+    owned = np.zeros((h, w), np.int64)
+    total = 0.0
+    for t in triangles:
+        corners = [tuple(int(c) for c in points[i]) for i in t]
+        inside = np.ones((h, w), bool)
+        for (ux, uy), (vx, vy) in zip(corners, corners[1:] + corners[:1]):
+            dx, dy = vx - ux, vy - uy
+            o = dx * (ys - uy) - dy * (xs - ux)
+            first, second = -dy * sx, dx * sy
+            tie = (first > 0) | ((first == 0) & (second > 0))
+            inside &= np.where(o != 0, o > 0, tie)
+        owned += inside
+        (ax, ay), (bx, by), (cx, cy) = corners
+        d = orient(*corners)
+        px, py = xs[inside], ys[inside]
+        weights = [((cx - bx) * (py - by) - (cy - by) * (px - bx)) / d,
+                   ((ax - cx) * (py - cy) - (ay - cy) * (px - cx)) / d,
+                   ((bx - ax) * (py - ay) - (by - ay) * (px - ax)) / d]
+        plane = sum(wi[:, None] * values[i] for wi, i in zip(weights, t))
+        total += float(((plane - image[py, px]) ** 2).sum())
+    assert (owned == 1).all(), "pixels owned by no or several triangles"
+    return total

@@ -31,7 +31,8 @@ def test_encode_decode_info_round_trip(runner, tmp_path):
 
 
 @pytest.mark.parametrize("rule", [["--density", "0.05"], ["--rmse", "4"], ["--psnr", "35"],
-                                  ["--max-error", "12"], ["--bytes", "600"]])
+                                  ["--max-error", "12"], ["--bytes", "600"],
+                                  ["--bytes", "600", "--effort", "0"]])
 def test_every_stop_rule_from_the_command_line(runner, tmp_path, rule):
     src = DATA / "moon-64.png"
     tri = tmp_path / "m.tri"

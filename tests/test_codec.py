@@ -30,7 +30,7 @@ def psnr(a, b, peak):
 
 def test_decode_equals_the_encoders_own_rasterization():
     img = load_png("moon-64.png")
-    data = codec.encode(img, points=200)
+    data = codec.encode(img, points=200, effort=0)
     points, values, triangles = codec.decode_mesh(data)
     from codec.refine import refine
     res = refine(img, encoder.DEFAULT_METRIC, points=200)
@@ -170,17 +170,17 @@ def test_streaming_decoder_yields_one_image_per_level():
 
 def test_bytes_budget_gives_the_largest_file_that_fits():
     img = smooth(64, 64, seed=5)
-    data = codec.encode(img, max_bytes=1500)
+    data = codec.encode(img, max_bytes=1500, effort=0)
     assert len(data) <= 1500
     n = codec.read_info(data)["points"]
     res = insertion_order(img, n + 1)
-    bigger = codec.encode(img, points=n + 1)
+    bigger = codec.encode(img, points=n + 1, effort=0)
     assert len(bigger) > 1500 and len(res.points) == n + 1
 
 
 def test_small_byte_budgets_put_points_on_a_two_pixel_grid():
     img = smooth(128, 128, seed=4)
-    data = codec.encode(img, max_bytes=300)  # under 1.2% of the pixels' worth
+    data = codec.encode(img, max_bytes=300, effort=0)  # under 1.2% of the pixels' worth
     points, _, _ = codec.decode_mesh(data)
     assert codec.read_info(data)["grid"] == 2 and len(points) > 20 and len(data) <= 300
     assert (points[4:] % 2 == 0).all()
@@ -192,6 +192,22 @@ def test_small_byte_budgets_put_points_on_a_two_pixel_grid():
     assert codec.read_info(codec.encode(img, points=100, rmse=1.0))["grid"] == 1
     line = refine(np.arange(81, dtype=np.uint8)[None] * 3 % 200, "MAE", points=20, grid=4)
     assert (line.points[2:, 0] % 4 == 0).all()
+
+
+def test_relocation_sharpens_files_within_the_same_budget():
+    img = load_png("astronaut-rgb-64.png")
+    gray = (img.astype(float) @ [0.299, 0.587, 0.114]).round().astype(np.uint8)
+    for img, budget, grid in ((gray, 300, 1), (gray, 600, 1), (smooth(128, 128, seed=4), 300, 2)):
+        plain = codec.encode(img, max_bytes=budget, effort=0)
+        moved = codec.encode(img, max_bytes=budget)
+        assert len(moved) <= budget and codec.read_info(moved)["grid"] == grid
+        assert psnr(codec.decode(moved), img, 255) > psnr(codec.decode(plain), img, 255) + 0.3
+        points, _, _ = codec.decode_mesh(moved)
+        assert len(np.unique(points, axis=0)) == len(points)
+        assert (points[4:] % grid == 0).all()
+    assert psnr(codec.decode(codec.encode(gray, psnr=26.0)), gray, 255) >= 26.0
+    # under a max-error bound the values are the pixels' own: nothing is relocated
+    assert codec.encode(gray, max_error=12) == codec.encode(gray, max_error=12, effort=0)
 
 
 def test_progressive_levels_grow_geometrically():
@@ -236,6 +252,8 @@ def test_bad_arguments_raise_value_errors():
         codec.encode(img, metric="nope")
     with pytest.raises(ValueError, match="corners"):
         codec.encode(img, max_bytes=10)
+    with pytest.raises(ValueError, match="effort"):
+        codec.encode(img, effort=-1)
 
 
 def test_header_validation_names_the_problem():

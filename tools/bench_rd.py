@@ -346,10 +346,10 @@ def probe_metrics(item):
     budget = bytes_for(item, PROBE_BPP)
     first = max(8, int(budget / 3))  # about 24 bits a point as a first guess
     scores = {}
-    for metric in codec.METRICS:
-        data, decoded = tri_roundtrip(item, metric=metric, points=first)
+    for metric in codec.METRICS:  # without relocation, which would cost 24 slow encodes
+        data, decoded = tri_roundtrip(item, metric=metric, points=first, effort=0)
         second = max(8, int(first * budget / len(data)))
-        data2, decoded2 = tri_roundtrip(item, metric=metric, points=second)
+        data2, decoded2 = tri_roundtrip(item, metric=metric, points=second, effort=0)
         sizes = [len(data), len(data2)]
         values = [quality(item, decoded)["psnr"], quality(item, decoded2)["psnr"]]
         if sizes[0] == sizes[1]:
@@ -546,6 +546,8 @@ def codec_speeds(item, repeats):
     mode = raster_mode(item)
     jobs = {
         ".tri (1% of pixels)": (lambda: codec.encode(item.array, density=0.01), quiet_decode),
+        ".tri (1%, effort 0)": (lambda: codec.encode(item.array, density=0.01, effort=0),
+                                quiet_decode),
         "JPEG q30": (lambda: jpeg_encode(item.raster, 30), lambda d: pil_decode(d, mode)),
         "WebP q30": (lambda: webp_encode(item.raster, 30), lambda d: pil_decode(d, mode)),
         "JPEG 2000 0.2 bpp": (lambda: j2k_encode(item.raster, 0.2),
@@ -561,8 +563,8 @@ def codec_speeds(item, repeats):
 
 
 def delatin_vs_tri(img, n_points, repeats):
-    """Seconds of `codec.encode(points=n)` and of pydelatin at ``2n`` triangles."""
-    t_tri, data = best_time(lambda: codec.encode(img, points=n_points), repeats)
+    """Seconds of `codec.encode(points=n, effort=0)` and of pydelatin at ``2n`` triangles."""
+    t_tri, data = best_time(lambda: codec.encode(img, points=n_points, effort=0), repeats)
     t_del, mesh = best_time(
         lambda: pydelatin.Delatin(img.astype(float), max_triangles=2 * n_points), repeats)
     t_dec, _ = best_time(lambda: quiet_decode(data), repeats)
@@ -928,7 +930,9 @@ def write_report(cfg, results, prog, speed, bounded, visual, log, runtime, comma
             f"- .tri: `codec.encode(density=d)` for d in {dens} (extended below 0.2% so the "
             "curve reaches 0.03 bpp), with the default metric and with the best metric. "
             f"Best = highest PSNR over all {len(codec.METRICS)} metrics at equal size "
-            f"({PROBE_BPP} bpp, interpolated between two encodes per metric).",
+            f"({PROBE_BPP} bpp, interpolated between two encodes per metric, made without "
+            "vertex relocation: `effort=0`). The curves use the default "
+            f"`effort={codec.encoder.DEFAULT_EFFORT}`.",
             f"- Peers: {sweeps}. JPEG with `optimize=True`; JPEG 2000 is a JP2 file with "
             "the irreversible 9/7 wavelet and `quality_mode=\"rates\"`; WebP and AVIF "
             "Pillow defaults otherwise.",
@@ -959,8 +963,9 @@ def write_report(cfg, results, prog, speed, bounded, visual, log, runtime, comma
         t1,
         "Refinement against pydelatin at equal point counts "
         "(`pydelatin.Delatin(img, max_triangles=2n)`; the .tri time is the whole "
-        "`codec.encode(points=n)`, i.e. refinement plus writing the file, so it "
-        "overstates .tri's refinement). Size scaling, 1% of the pixels:",
+        "`codec.encode(points=n, effort=0)`, i.e. refinement plus writing the file, "
+        "without vertex relocation, so it overstates .tri's refinement). Size scaling, "
+        "1% of the pixels:",
         t2,
         f"Point-count scaling, camera tiled to {speed['count_side']}x"
         f"{speed['count_side']}:",

@@ -1,0 +1,568 @@
+"""Local relocation of refined mesh vertices.
+
+After greedy refinement the point count is fixed; `relocate` then moves single vertices
+to nearby grid pixels when that lowers the least-squares error (the exchange step of
+Demaret, Dyn & Iske's adaptive thinning). The point count, the index order (the
+progressive insertion order) and the four corners are kept.
+
+A move ``v -> c`` is judged locally. Let ``N1`` be the 1-ring of ``v`` and ``R`` the
+triangles touching ``v`` or ``N1``. The Delaunay triangulation changes only inside the
+stars of ``v`` before and of ``c`` after the move; when both lie in ``R``, the new
+triangles over ``R`` are those of the Delaunay triangulation of the corners and the
+3-ring of ``v`` (``c`` in place of ``v``) that touch ``N1`` or ``c``, and they cover
+exactly the area of ``R`` (a candidate failing that check is skipped). On both
+triangulations of ``R`` the values of ``v`` and ``N1`` are refit by a small dense least
+squares, the other vertices fixed, so the local error change is the global one.
+
+Measured at equal point counts (camera, astronaut and coffee at 0.4-2 % of the pixels):
++1.3..2.6 dB PSNR after the global refit. Relocating for the full mesh makes the earlier
+progressive prefixes somewhat worse (-0.2..-1.3 dB at the level before last).
+"""
+import operator
+
+import numpy as np
+
+from . import delaunay, fit
+from ._jit import jit
+from .delaunay import init_rectangle, insert, locate, orient2d
+from .raster import row_span
+
+MAX_FREE = 96     # largest N1 + 1 handled (else the vertex is skipped)
+MAX_LOCAL = 1024  # largest 3-ring handled
+MAX_REGION = 512  # largest triangle count of R
+MIN_GAIN = 1e-6   # a move must lower the squared error by more than this (float noise)
+
+
+@jit
+def _triangulate(px, py, n, width, height, mesh, stack):
+    """Delaunay triangulation of points 0..n-1 (0..3 the corners) into ``mesh``."""
+    init_rectangle(mesh, width, height)
+    no_dirty = np.empty(0, np.int64)
+    no_flags = np.empty(0, np.bool_)
+    t = 0
+    for p in range(4, n):
+        mesh.px[p], mesh.py[p] = px[p], py[p]
+        t = locate(mesh, px[p], py[p], t)
+        if t < 0:
+            return False
+        if insert(mesh, p, t, stack, no_dirty, no_flags, 0) < 0:
+            return False
+        mesh.count[0] += 1
+    return True
+
+
+@jit
+def _incidence(tri, m, n, start, items):
+    """CSR lists of the triangles of each vertex."""
+    start[:] = 0
+    for e in range(3 * m):
+        start[tri[e] + 1] += 1
+    for v in range(n):
+        start[v + 1] += start[v]
+    fill = start[:n].copy()
+    for e in range(3 * m):
+        v = tri[e]
+        items[fill[v]] = e // 3
+        fill[v] += 1
+
+
+@jit
+def _tri_moments(x0, y0, x1, y1, x2, y2, img, width, height, mom, g, ff):
+    """Pixel sums of triangle ``(x0..y2)``: mom = [l0l0,l0l1,l0l2,l1l1,l1l2,l2l2],
+    g[i, ch] = sum l_i f, ff[ch] = sum f^2 (owned pixels only)."""
+    channels = img.shape[2]
+    for i in range(6):
+        mom[i] = 0.0
+    for ch in range(channels):
+        g[0, ch] = 0.0
+        g[1, ch] = 0.0
+        g[2, ch] = 0.0
+        ff[ch] = 0.0
+    d = float((x1 - x0) * (y2 - y0) - (y1 - y0) * (x2 - x0))
+    if d <= 0:
+        return
+    inv = 1.0 / d
+    for y in range(max(min(y0, y1, y2), 0), min(max(y0, y1, y2), height - 1) + 1):
+        lo, hi = row_span(x0, y0, x1, y1, x2, y2, y, width, height)
+        if lo > hi:
+            continue
+        # barycentrics are affine in x: step them
+        l0 = ((x2 - x1) * (y - y1) - (y2 - y1) * (lo - x1)) * inv
+        l1 = ((x0 - x2) * (y - y2) - (y0 - y2) * (lo - x2)) * inv
+        d0 = -(y2 - y1) * inv
+        d1 = -(y0 - y2) * inv
+        for x in range(lo, hi + 1):
+            l2 = 1.0 - l0 - l1
+            mom[0] += l0 * l0
+            mom[1] += l0 * l1
+            mom[2] += l0 * l2
+            mom[3] += l1 * l1
+            mom[4] += l1 * l2
+            mom[5] += l2 * l2
+            for ch in range(channels):
+                f = img[y, x, ch]
+                g[0, ch] += l0 * f
+                g[1, ch] += l1 * f
+                g[2, ch] += l2 * f
+                ff[ch] += f * f
+            l0 += d0
+            l1 += d1
+
+
+@jit
+def _cached(tris, k, ctris, cn, moved):
+    """Index of triangle ``tris[k]`` among ``ctris[:cn]`` (same cyclic order), or -1.
+
+    Triangles with the vertex ``moved`` never match (their shape changed)."""
+    a, b, c = tris[k, 0], tris[k, 1], tris[k, 2]
+    if a == moved or b == moved or c == moved:
+        return -1
+    for j in range(cn):
+        p, q, r = ctris[j, 0], ctris[j, 1], ctris[j, 2]
+        if ((a == p and b == q and c == r) or (a == q and b == r and c == p)
+                or (a == r and b == p and c == q)):
+            return j
+    return -1
+
+
+@jit
+def _region_fit(tris, ntri, px, py, vals, slot, nfree, img, A, B, X, mom, g, ff,
+                store, ctris, cn, moved, cmom, cg, cff):
+    """Least squares over the pixels of triangles ``tris[:ntri]`` (global indices) with
+    the vertices of ``slot >= 0`` free, the others at ``vals``. Fills ``X`` (nfree, ch)
+    with the optimum and returns its squared error (inf if singular).
+
+    ``store``: keep each triangle's pixel sums in row k of ``cmom, cg, cff``; otherwise
+    reuse those of the triangles ``ctris[:cn]`` of such a call that are unchanged and do
+    not have the vertex ``moved``."""
+    height, width, channels = img.shape
+    A[:nfree, :nfree] = 0.0
+    B[:nfree, :] = 0.0
+    const = 0.0
+    idx = np.empty(3, np.int64)
+    blk = np.empty((3, 3))
+    for k in range(ntri):
+        j = -1 if store else _cached(tris, k, ctris, cn, moved)
+        if j >= 0:
+            idx[0], idx[1], idx[2] = ctris[j, 0], ctris[j, 1], ctris[j, 2]
+            for i in range(6):
+                mom[i] = cmom[j, i]
+            for ch in range(channels):
+                ff[ch] = cff[j, ch]
+                for i in range(3):
+                    g[i, ch] = cg[j, i, ch]
+        else:
+            a, b, c = tris[k, 0], tris[k, 1], tris[k, 2]
+            idx[0], idx[1], idx[2] = a, b, c
+            _tri_moments(px[a], py[a], px[b], py[b], px[c], py[c], img, width, height, mom,
+                         g, ff)
+            if store:
+                for i in range(6):
+                    cmom[k, i] = mom[i]
+                for ch in range(channels):
+                    cff[k, ch] = ff[ch]
+                    for i in range(3):
+                        cg[k, i, ch] = g[i, ch]
+        blk[0, 0], blk[0, 1], blk[0, 2] = mom[0], mom[1], mom[2]
+        blk[1, 0], blk[1, 1], blk[1, 2] = mom[1], mom[3], mom[4]
+        blk[2, 0], blk[2, 1], blk[2, 2] = mom[2], mom[4], mom[5]
+        for ch in range(channels):
+            const += ff[ch]
+        for i in range(3):
+            si = slot[idx[i]]
+            for ch in range(channels):
+                if si >= 0:
+                    B[si, ch] += g[i, ch]
+                else:
+                    const -= 2.0 * vals[idx[i], ch] * g[i, ch]
+            for j in range(3):
+                sj = slot[idx[j]]
+                w = blk[i, j]
+                if si >= 0 and sj >= 0:
+                    A[si, sj] += w
+                elif si >= 0:  # j fixed: moves to the right-hand side
+                    for ch in range(channels):
+                        B[si, ch] -= w * vals[idx[j], ch]
+                elif sj < 0:
+                    for ch in range(channels):
+                        const += w * vals[idx[i], ch] * vals[idx[j], ch]
+    # Cholesky in place (lower); the tiny ridge keeps vertices that own no pixel solvable
+    tr = 0.0
+    for i in range(nfree):
+        tr += A[i, i]
+    ridge = 1e-12 * tr + 1e-12
+    for i in range(nfree):
+        for j in range(i + 1):
+            s = A[i, j] + (ridge if i == j else 0.0)
+            for k in range(j):
+                s -= A[i, k] * A[j, k]
+            if i == j:
+                if s <= 0.0:
+                    return np.inf
+                A[i, i] = np.sqrt(s)
+            else:
+                A[i, j] = s / A[j, j]
+    err = const
+    for ch in range(channels):
+        for i in range(nfree):
+            s = B[i, ch]
+            for k in range(i):
+                s -= A[i, k] * X[k, ch]
+            X[i, ch] = s / A[i, i]
+        for i in range(nfree - 1, -1, -1):
+            s = X[i, ch]
+            for k in range(i + 1, nfree):
+                s -= A[k, i] * X[k, ch]
+            X[i, ch] = s / A[i, i]
+        for i in range(nfree):
+            err -= B[i, ch] * X[i, ch]
+    return err
+
+
+@jit
+def _rings(v, start, items, tri, stamp, gen, level, out, depth):
+    """Vertices within ``depth`` edges of ``v`` (BFS); out[:count], level[] per vertex.
+
+    ``stamp[u] == gen`` marks visited vertices. Returns count, or -1 if out overflows.
+    """
+    out[0] = v
+    stamp[v] = gen
+    level[v] = 0
+    count, head = 1, 0
+    while head < count:
+        u = out[head]
+        head += 1
+        if level[u] >= depth:
+            continue
+        for k in range(start[u], start[u + 1]):
+            t = items[k]
+            for i in range(3):
+                w = tri[3 * t + i]
+                if stamp[w] != gen:
+                    if count >= out.shape[0]:
+                        return -1
+                    stamp[w] = gen
+                    level[w] = level[u] + 1
+                    out[count] = w
+                    count += 1
+    return count
+
+
+@jit
+def _release(ring, count, slot):
+    """Mark the vertices ``ring[:count]`` fixed again."""
+    for k in range(count):
+        slot[ring[k]] = -1
+
+
+@jit
+def _sweep(px, py, n, width, height, grid, offsets, img, vals, occ, done, mesh, stack,
+           lmesh, bmesh, lstack):
+    """Visit, in index order, each vertex neither done nor near a move of this sweep.
+
+    The rings come from the Delaunay triangulation of the points at the start of the
+    sweep, so a kept move marks the vertices within 4 rings of it stale (their rings or
+    regions may have changed): they stay not done for the next sweep. Returns the number
+    of moves, or -1 if the triangulation failed.
+    """
+    channels = img.shape[2]
+    if not _triangulate(px, py, n, width, height, mesh, stack):
+        return -1
+    m = mesh.count[1]
+    tri = mesh.tri
+    start = np.zeros(n + 1, np.int64)
+    items = np.empty(3 * m, np.int64)
+    _incidence(tri, m, n, start, items)
+
+    stamp = np.zeros(n, np.int64)
+    level = np.zeros(n, np.int64)
+    rstamp = np.zeros(m, np.int64)
+    slot = np.full(n, -1, np.int64)
+    stale = np.zeros(n, np.bool_)
+    ring = np.empty(MAX_LOCAL, np.int64)
+    ring4 = np.empty(4 * MAX_LOCAL, np.int64)
+    region = np.empty((MAX_REGION, 3), np.int64)
+    cand = np.empty((MAX_REGION, 3), np.int64)
+    lmap = np.empty(MAX_LOCAL + 8, np.int64)
+    A = np.empty((MAX_FREE, MAX_FREE))
+    B = np.empty((MAX_FREE, channels))
+    X = np.empty((MAX_FREE, channels))
+    Xbest = np.empty((MAX_FREE, channels))
+    mom = np.empty(6)
+    cmom = np.empty((MAX_REGION, 6))
+    cg = np.empty((MAX_REGION, 3, channels))
+    cff = np.empty((MAX_REGION, channels))
+    g = np.empty((3, channels))
+    ff = np.empty(channels)
+    no_dirty = np.empty(0, np.int64)
+    no_flags = np.empty(0, np.bool_)
+    gen = 0
+    moved = 0
+    for v in range(4, n):
+        if done[v] or stale[v]:
+            continue
+        done[v] = True
+        gen += 1
+        cnt = _rings(v, start, items, tri, stamp, gen, level, ring, 3)
+        if cnt < 0:
+            continue
+        # free vertices: v and N1 (BFS order: levels ascend); region R: their triangles
+        nfree = 0
+        nreg = 0
+        area_r = 0
+        ok = True
+        for k in range(cnt):
+            u = ring[k]
+            if level[u] > 1:
+                break
+            if nfree >= MAX_FREE:
+                ok = False
+                break
+            slot[u] = nfree
+            nfree += 1
+        if ok:
+            for k in range(cnt):
+                u = ring[k]
+                if level[u] > 1:
+                    break
+                for q in range(start[u], start[u + 1]):
+                    t = items[q]
+                    if rstamp[t] != gen:
+                        rstamp[t] = gen
+                        if nreg >= MAX_REGION:
+                            ok = False
+                            break
+                        a, b, c = tri[3 * t], tri[3 * t + 1], tri[3 * t + 2]
+                        region[nreg, 0], region[nreg, 1], region[nreg, 2] = a, b, c
+                        area_r += orient2d(px[a], py[a], px[b], py[b], px[c], py[c])
+                        nreg += 1
+                if not ok:
+                    break
+        if not ok:
+            _release(ring, cnt, slot)
+            continue
+        e_old = _region_fit(region, nreg, px, py, vals, slot, nfree, img, A, B, X, mom, g,
+                            ff, True, region, 0, v, cmom, cg, cff)
+        if not np.isfinite(e_old):  # singular: no baseline to compare moves against
+            _release(ring, cnt, slot)
+            continue
+        best_e = e_old - MIN_GAIN
+        # the base of every candidate's local triangulation: the corners and N3 - v
+        init_rectangle(bmesh, width, height)
+        for k in range(4):
+            lmap[k] = k
+        nl = 4
+        for k in range(cnt):
+            u = ring[k]
+            if u < 4 or u == v:
+                continue
+            lmap[nl] = u
+            bmesh.px[nl], bmesh.py[nl] = px[u], py[u]
+            nl += 1
+        t = 0
+        for p in range(4, nl):
+            t = locate(bmesh, bmesh.px[p], bmesh.py[p], t)
+            if t < 0 or insert(bmesh, p, t, lstack, no_dirty, no_flags, 0) < 0:
+                nl = -1
+                break
+            bmesh.count[0] += 1
+        if nl < 0:
+            _release(ring, cnt, slot)
+            continue
+        best_x, best_y = -1, -1
+        ox, oy = px[v], py[v]
+        # candidates around the grid cell of v, so they are on the grid even if v is not
+        gx, gy = ox - ox % grid, oy - oy % grid
+        for oi in range(offsets.shape[0]):
+            cx = gx + offsets[oi, 0] * grid
+            cy = gy + offsets[oi, 1] * grid
+            if cx < 0 or cy < 0 or cx >= width or cy >= height or occ[cy, cx] >= 0:
+                continue
+            nb, mb = bmesh.count[0], bmesh.count[1]
+            lmesh.px[:nb] = bmesh.px[:nb]
+            lmesh.py[:nb] = bmesh.py[:nb]
+            lmesh.tri[:3 * mb] = bmesh.tri[:3 * mb]
+            lmesh.half[:3 * mb] = bmesh.half[:3 * mb]
+            lmesh.count[0], lmesh.count[1] = nb, mb
+            lmap[nb] = v
+            lmesh.px[nb], lmesh.py[nb] = cx, cy
+            t = locate(lmesh, cx, cy, 0)
+            if t < 0 or insert(lmesh, nb, t, lstack, no_dirty, no_flags, 0) < 0:
+                continue
+            lmesh.count[0] += 1
+            # the new triangles touching N1 or c: their vertices must lie in N2
+            ncand = 0
+            good = True
+            for lt in range(lmesh.count[1]):
+                a = lmap[lmesh.tri[3 * lt]]
+                b = lmap[lmesh.tri[3 * lt + 1]]
+                c = lmap[lmesh.tri[3 * lt + 2]]
+                if (stamp[a] != gen or level[a] > 1) and (stamp[b] != gen or level[b] > 1) \
+                        and (stamp[c] != gen or level[c] > 1):
+                    continue
+                if (stamp[a] != gen or stamp[b] != gen or stamp[c] != gen or level[a] > 2
+                        or level[b] > 2 or level[c] > 2 or ncand >= MAX_REGION):
+                    good = False
+                    break
+                cand[ncand, 0], cand[ncand, 1], cand[ncand, 2] = a, b, c
+                ncand += 1
+            if not good:
+                continue
+            # ... and cover R exactly
+            px[v], py[v] = cx, cy
+            area_n = 0
+            for k in range(ncand):
+                a, b, c = cand[k, 0], cand[k, 1], cand[k, 2]
+                area_n += orient2d(px[a], py[a], px[b], py[b], px[c], py[c])
+            if area_n != area_r:
+                px[v], py[v] = ox, oy
+                continue
+            e_new = _region_fit(cand, ncand, px, py, vals, slot, nfree, img, A, B, X, mom,
+                                g, ff, False, region, nreg, v, cmom, cg, cff)
+            px[v], py[v] = ox, oy
+            if e_new < best_e:
+                best_e = e_new
+                best_x, best_y = cx, cy
+                for i in range(nfree):
+                    for ch in range(channels):
+                        Xbest[i, ch] = X[i, ch]
+        if best_x >= 0:
+            moved += 1
+            gen += 1
+            c4 = _rings(v, start, items, tri, stamp, gen, level, ring4, 4)
+            if c4 < 0:  # too many to list: end the sweep here
+                stale[:] = True
+            else:
+                for k in range(c4):
+                    stale[ring4[k]] = True
+            occ[oy, ox] = -1
+            occ[best_y, best_x] = v
+            px[v], py[v] = best_x, best_y
+            for k in range(cnt):
+                u = ring[k]
+                s = slot[u]
+                if s >= 0:
+                    for ch in range(channels):
+                        vals[u, ch] = Xbest[s, ch]
+        _release(ring, cnt, slot)
+    return moved
+
+
+def _offsets(radius):
+    """Grid steps ``(dx, dy)`` within ``radius`` but ``(0, 0)``, nearest first."""
+    out = [(dx, dy) for dy in range(-radius, radius + 1) for dx in range(-radius, radius + 1)
+           if (dx, dy) != (0, 0)]
+    out.sort(key=lambda d: (d[0] * d[0] + d[1] * d[1]))
+    return np.array(out, np.int64).reshape(-1, 2)
+
+
+def _count(name, value, least):
+    """``value`` as an int, checked to be an integer >= ``least``."""
+    try:
+        count = operator.index(value)
+    except TypeError:
+        raise ValueError(f"{name} must be an integer, not {value!r}") from None
+    if count < least:
+        raise ValueError(f"{name} must be at least {least}, not {count}")
+    return count
+
+
+def _global_fit(px, py, img, start):
+    """Least-squares vertex values of the Delaunay mesh of the points."""
+    height, width = img.shape[:2]
+    _, triangles = delaunay.triangulate(np.stack([px[4:], py[4:]], 1), width, height)
+    return fit.least_squares_fit(np.stack([px, py], 1), triangles, img, start)
+
+
+def relocate(image, points, grid=1, passes=3, radius=1):
+    """Move vertices to nearby grid pixels where that lowers the least-squares error.
+
+    Every pass visits every vertex but the corners once, in index order, and moves it
+    to the candidate that lowers the squared error most (by more than `MIN_GAIN`), the
+    values of it and its 1-ring refit; the values of all vertices are refit between
+    passes. The search stops early after a pass without a move.
+
+    Parameters
+    ----------
+    image : array_like, shape (h, w) or (h, w, channels)
+        The image in the coded value domain (as given to `fit.least_squares_fit`).
+    points : array_like of int, shape (n, 2)
+        Distinct ``(x, y)`` pixels in insertion order, the 4 image corners first in file
+        order: (0, 0), (w - 1, 0), (0, h - 1), (w - 1, h - 1). One-row and one-column
+        images (whose points are lines) are returned unchanged.
+    grid : int
+        Moves go to pixels whose coordinates are multiples of ``grid``.
+    passes : int
+        Most visits of each vertex; 0 returns the points unchanged.
+    radius : int
+        Candidates are the ``(2 radius + 1)^2 - 1`` grid pixels around the vertex (up to
+        ``radius`` grid steps in x and y), nearest first; occupied pixels are skipped.
+
+    Returns
+    -------
+    ndarray of int64, shape (n, 2)
+        The new points: same count and order, distinct, inside the image, the corners
+        unchanged, moved points on multiples of ``grid``. The caller refits the values
+        (`fit.least_squares_fit`, `fit.on_grid`).
+
+    Raises
+    ------
+    ValueError
+        For a malformed image or point set, or a bad ``grid``, ``passes`` or ``radius``.
+    """
+    img = np.asarray(image, np.float64)
+    if img.ndim == 2:
+        img = img[:, :, None]
+    if img.ndim != 3 or 0 in img.shape:
+        raise ValueError(f"image must have shape (h, w) or (h, w, channels), not {img.shape}")
+    img = np.ascontiguousarray(img)
+    height, width = img.shape[:2]
+    delaunay.check_size(width, height)
+    pts = np.asarray(points)
+    if pts.ndim != 2 or pts.shape[1] != 2 or not np.issubdtype(pts.dtype, np.integer):
+        raise ValueError(f"points must be integers of shape (n, 2), not {pts.dtype} "
+                         f"{pts.shape}")
+    pts = pts.astype(np.int64)
+    grid = _count("grid", grid, 1)
+    passes = _count("passes", passes, 0)
+    radius = _count("radius", radius, 0)
+    if width < 2 or height < 2:  # a line: no triangles to improve
+        return pts
+    n = len(pts)
+    corners = np.array([(0, 0), (width - 1, 0), (0, height - 1), (width - 1, height - 1)])
+    if n < 4 or not (pts[:4] == corners).all():
+        raise ValueError("the first 4 points must be the image corners (0, 0), (w-1, 0), "
+                         "(0, h-1), (w-1, h-1)")
+    px = pts[:, 0].copy()
+    py = pts[:, 1].copy()
+    if px.min() < 0 or py.min() < 0 or px.max() >= width or py.max() >= height:
+        raise ValueError(f"points must lie inside the {width}x{height} image")
+    occ = np.full((height, width), -1, np.int64)  # the owner of each pixel, if any
+    occ[py, px] = np.arange(n)
+    if (occ >= 0).sum() != n:
+        raise ValueError("points must be distinct")
+    if n == 4 or passes == 0 or radius == 0:
+        return pts
+
+    mesh = delaunay.empty_mesh(n)
+    stack = np.empty(max(64, 2 * len(mesh.tri) // 3 + 8), np.int64)
+    lmesh = delaunay.empty_mesh(MAX_LOCAL + 8)
+    bmesh = delaunay.empty_mesh(MAX_LOCAL + 8)
+    lstack = np.empty(max(64, 2 * len(lmesh.tri) // 3 + 8), np.int64)
+    offsets = _offsets(radius)
+    vals = _global_fit(px, py, img, img[py, px])
+    for p in range(passes):
+        if p > 0:
+            vals = _global_fit(px, py, img, vals)
+        done = np.zeros(n, np.bool_)
+        done[:4] = True
+        moved = 0
+        while not done.all():
+            count = _sweep(px, py, n, width, height, grid, offsets, img, vals, occ, done,
+                           mesh, stack, lmesh, bmesh, lstack)
+            if count < 0:  # cannot happen for distinct points inside: keep what we have
+                return np.stack([px, py], 1)
+            moved += count
+        if moved == 0:  # the next pass would see the same mesh and values
+            break
+    return np.stack([px, py], 1)
