@@ -12,12 +12,12 @@ from .refine import Refiner, default_peak
 DEFAULT_METRIC = "SVS"  # best or near-best PSNR at 0.1 bpp on camera, astronaut, coffee, moon
 BOUNDED_METRIC = "MAE"  # for max-error bounds: 1.5x fewer points than SVS on the DEM at E=20
 MIN_BITS_PER_POINT = 6  # no file here has cost less: bounds the points a byte budget buys
-GRID_DENSITY = 0.012
+GRID_DENSITY = 0.009
 """A point or byte budget expected to give fewer points than this share of the pixels
 puts new points on a 2-pixel grid: positions then cost about 2 bits less, which buys
-20-25% more points in the same bytes. Measured on camera, astronaut and coffee (gray):
-+0.5-0.8 dB at 0.03-0.05 bpp, +0.2-0.6 dB at 0.1 bpp, -0.1..+0.2 dB at 0.15 bpp,
--0.1..-0.4 dB at 0.25 bpp."""
+20-25% more points in the same bytes. Measured with relocation (`DEFAULT_EFFORT`) on
+camera and astronaut (gray), grid 2 against grid 1: +0.5-1.1 dB at 0.03-0.05 bpp,
+-0.05..+0.2 dB at 0.1 bpp (0.7% expected), -0.5 dB at 0.15 bpp (1.1%)."""
 TYPICAL_BITS_PER_POINT = 14  # to guess the points a byte budget buys (12-16 measured)
 LEVEL_GROWTH = 8.0  # camera at 1%: x2 levels cost 9.9% more than one level, x4 6.8%, x8 5.7%
 DEFAULT_EFFORT = 3

@@ -180,9 +180,9 @@ def test_bytes_budget_gives_the_largest_file_that_fits():
 
 def test_small_byte_budgets_put_points_on_a_two_pixel_grid():
     img = smooth(128, 128, seed=4)
-    data = codec.encode(img, max_bytes=300, effort=0)  # under 1.2% of the pixels' worth
+    data = codec.encode(img, max_bytes=200, effort=0)  # under 0.9% of the pixels' worth
     points, _, _ = codec.decode_mesh(data)
-    assert codec.read_info(data)["grid"] == 2 and len(points) > 20 and len(data) <= 300
+    assert codec.read_info(data)["grid"] == 2 and len(points) > 20 and len(data) <= 200
     assert (points[4:] % 2 == 0).all()
     from codec.refine import refine
     res = refine(img, "SVS", points=len(points), grid=2)
@@ -197,7 +197,7 @@ def test_small_byte_budgets_put_points_on_a_two_pixel_grid():
 def test_relocation_sharpens_files_within_the_same_budget():
     img = load_png("astronaut-rgb-64.png")
     gray = (img.astype(float) @ [0.299, 0.587, 0.114]).round().astype(np.uint8)
-    for img, budget, grid in ((gray, 300, 1), (gray, 600, 1), (smooth(128, 128, seed=4), 300, 2)):
+    for img, budget, grid in ((gray, 300, 1), (gray, 600, 1), (smooth(128, 128, seed=4), 200, 2)):
         plain = codec.encode(img, max_bytes=budget, effort=0)
         moved = codec.encode(img, max_bytes=budget)
         assert len(moved) <= budget and codec.read_info(moved)["grid"] == grid
