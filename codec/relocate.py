@@ -67,10 +67,15 @@ def _incidence(tri, m, n, start, items):
 
 
 @jit
-def _tri_moments(x0, y0, x1, y1, x2, y2, img, width, height, mom, g, ff):
+def _tri_moments(x0, y0, x1, y1, x2, y2, sums, width, height, mom, g, ff):
     """Pixel sums of triangle ``(x0..y2)``: mom = [l0l0,l0l1,l0l2,l1l1,l1l2,l2l2],
-    g[i, ch] = sum l_i f, ff[ch] = sum f^2 (owned pixels only)."""
-    channels = img.shape[2]
+    g[i, ch] = sum l_i f, ff[ch] = sum f^2 (owned pixels only).
+
+    The barycentrics are affine along a row, so each row's sums are closed forms in
+    its pixel count and its sums of f, x*f and f^2, read from the row prefix sums
+    ``sums`` (`_row_sums`): a row costs O(1), not O(pixels).
+    """
+    channels = sums.shape[3]
     for i in range(6):
         mom[i] = 0.0
     for ch in range(channels):
@@ -82,31 +87,44 @@ def _tri_moments(x0, y0, x1, y1, x2, y2, img, width, height, mom, g, ff):
     if d <= 0:
         return
     inv = 1.0 / d
+    a0 = -(y2 - y1) * inv
+    a1 = -(y0 - y2) * inv
+    a2 = -a0 - a1
     for y in range(max(min(y0, y1, y2), 0), min(max(y0, y1, y2), height - 1) + 1):
         lo, hi = row_span(x0, y0, x1, y1, x2, y2, y, width, height)
         if lo > hi:
             continue
-        # barycentrics are affine in x: step them
-        l0 = ((x2 - x1) * (y - y1) - (y2 - y1) * (lo - x1)) * inv
-        l1 = ((x0 - x2) * (y - y2) - (y0 - y2) * (lo - x2)) * inv
-        d0 = -(y2 - y1) * inv
-        d1 = -(y0 - y2) * inv
-        for x in range(lo, hi + 1):
-            l2 = 1.0 - l0 - l1
-            mom[0] += l0 * l0
-            mom[1] += l0 * l1
-            mom[2] += l0 * l2
-            mom[3] += l1 * l1
-            mom[4] += l1 * l2
-            mom[5] += l2 * l2
-            for ch in range(channels):
-                f = img[y, x, ch]
-                g[0, ch] += l0 * f
-                g[1, ch] += l1 * f
-                g[2, ch] += l2 * f
-                ff[ch] += f * f
-            l0 += d0
-            l1 += d1
+        # with u = x - lo: l_i = a_i u + k_i; n, su, suu are the counts of 1, u, u^2
+        k0 = ((x2 - x1) * (y - y1) - (y2 - y1) * (lo - x1)) * inv
+        k1 = ((x0 - x2) * (y - y2) - (y0 - y2) * (lo - x2)) * inv
+        k2 = 1.0 - k0 - k1
+        n = float(hi - lo + 1)
+        su = n * (n - 1.0) / 2.0
+        suu = (n - 1.0) * n * (2.0 * n - 1.0) / 6.0
+        mom[0] += a0 * a0 * suu + 2.0 * a0 * k0 * su + k0 * k0 * n
+        mom[1] += a0 * a1 * suu + (a0 * k1 + a1 * k0) * su + k0 * k1 * n
+        mom[2] += a0 * a2 * suu + (a0 * k2 + a2 * k0) * su + k0 * k2 * n
+        mom[3] += a1 * a1 * suu + 2.0 * a1 * k1 * su + k1 * k1 * n
+        mom[4] += a1 * a2 * suu + (a1 * k2 + a2 * k1) * su + k1 * k2 * n
+        mom[5] += a2 * a2 * suu + 2.0 * a2 * k2 * su + k2 * k2 * n
+        for ch in range(channels):
+            sf = sums[0, y, hi + 1, ch] - sums[0, y, lo, ch]
+            suf = sums[1, y, hi + 1, ch] - sums[1, y, lo, ch] - lo * sf
+            g[0, ch] += a0 * suf + k0 * sf
+            g[1, ch] += a1 * suf + k1 * sf
+            g[2, ch] += a2 * suf + k2 * sf
+            ff[ch] += sums[2, y, hi + 1, ch] - sums[2, y, lo, ch]
+
+
+def _row_sums(img):
+    """Prefix sums along each row of f, x*f and f^2: shape (3, h, w + 1, channels)."""
+    height, width, channels = img.shape
+    x = np.arange(width, dtype=np.float64)[None, :, None]
+    sums = np.zeros((3, height, width + 1, channels))
+    np.cumsum(img, axis=1, out=sums[0, :, 1:])
+    np.cumsum(img * x, axis=1, out=sums[1, :, 1:])
+    np.cumsum(img * img, axis=1, out=sums[2, :, 1:])
+    return sums
 
 
 @jit
@@ -126,7 +144,7 @@ def _cached(tris, k, ctris, cn, moved):
 
 
 @jit
-def _region_fit(tris, ntri, px, py, vals, slot, nfree, img, A, B, X, mom, g, ff,
+def _region_fit(tris, ntri, px, py, vals, slot, nfree, sums, A, B, X, mom, g, ff,
                 store, ctris, cn, moved, cmom, cg, cff):
     """Least squares over the pixels of triangles ``tris[:ntri]`` (global indices) with
     the vertices of ``slot >= 0`` free, the others at ``vals``. Fills ``X`` (nfree, ch)
@@ -135,7 +153,7 @@ def _region_fit(tris, ntri, px, py, vals, slot, nfree, img, A, B, X, mom, g, ff,
     ``store``: keep each triangle's pixel sums in row k of ``cmom, cg, cff``; otherwise
     reuse those of the triangles ``ctris[:cn]`` of such a call that are unchanged and do
     not have the vertex ``moved``."""
-    height, width, channels = img.shape
+    height, width, channels = sums.shape[1], sums.shape[2] - 1, sums.shape[3]
     A[:nfree, :nfree] = 0.0
     B[:nfree, :] = 0.0
     const = 0.0
@@ -154,7 +172,7 @@ def _region_fit(tris, ntri, px, py, vals, slot, nfree, img, A, B, X, mom, g, ff,
         else:
             a, b, c = tris[k, 0], tris[k, 1], tris[k, 2]
             idx[0], idx[1], idx[2] = a, b, c
-            _tri_moments(px[a], py[a], px[b], py[b], px[c], py[c], img, width, height, mom,
+            _tri_moments(px[a], py[a], px[b], py[b], px[c], py[c], sums, width, height, mom,
                          g, ff)
             if store:
                 for i in range(6):
@@ -256,7 +274,7 @@ def _release(ring, count, slot):
 
 
 @jit
-def _sweep(px, py, n, width, height, grid, offsets, img, vals, occ, done, mesh, stack,
+def _sweep(px, py, n, width, height, grid, offsets, sums, vals, occ, done, mesh, stack,
            lmesh, bmesh, lstack):
     """Visit, in index order, each vertex neither done nor near a move of this sweep.
 
@@ -265,7 +283,7 @@ def _sweep(px, py, n, width, height, grid, offsets, img, vals, occ, done, mesh, 
     regions may have changed): they stay not done for the next sweep. Returns the number
     of moves, or -1 if the triangulation failed.
     """
-    channels = img.shape[2]
+    channels = sums.shape[3]
     if not _triangulate(px, py, n, width, height, mesh, stack):
         return -1
     m = mesh.count[1]
@@ -341,7 +359,7 @@ def _sweep(px, py, n, width, height, grid, offsets, img, vals, occ, done, mesh, 
         if not ok:
             _release(ring, cnt, slot)
             continue
-        e_old = _region_fit(region, nreg, px, py, vals, slot, nfree, img, A, B, X, mom, g,
+        e_old = _region_fit(region, nreg, px, py, vals, slot, nfree, sums, A, B, X, mom, g,
                             ff, True, region, 0, v, cmom, cg, cff)
         if not np.isfinite(e_old):  # singular: no baseline to compare moves against
             _release(ring, cnt, slot)
@@ -417,7 +435,7 @@ def _sweep(px, py, n, width, height, grid, offsets, img, vals, occ, done, mesh, 
             if area_n != area_r:
                 px[v], py[v] = ox, oy
                 continue
-            e_new = _region_fit(cand, ncand, px, py, vals, slot, nfree, img, A, B, X, mom,
+            e_new = _region_fit(cand, ncand, px, py, vals, slot, nfree, sums, A, B, X, mom,
                                 g, ff, False, region, nreg, v, cmom, cg, cff)
             px[v], py[v] = ox, oy
             if e_new < best_e:
@@ -550,6 +568,7 @@ def relocate(image, points, grid=1, passes=3, radius=1):
     bmesh = delaunay.empty_mesh(MAX_LOCAL + 8)
     lstack = np.empty(max(64, 2 * len(lmesh.tri) // 3 + 8), np.int64)
     offsets = _offsets(radius)
+    sums = _row_sums(img)
     vals = _global_fit(px, py, img, img[py, px])
     for p in range(passes):
         if p > 0:
@@ -558,7 +577,7 @@ def relocate(image, points, grid=1, passes=3, radius=1):
         done[:4] = True
         moved = 0
         while not done.all():
-            count = _sweep(px, py, n, width, height, grid, offsets, img, vals, occ, done,
+            count = _sweep(px, py, n, width, height, grid, offsets, sums, vals, occ, done,
                            mesh, stack, lmesh, bmesh, lstack)
             if count < 0:  # cannot happen for distinct points inside: keep what we have
                 return np.stack([px, py], 1)
