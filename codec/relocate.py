@@ -25,7 +25,7 @@ import numpy as np
 from . import delaunay, fit
 from ._jit import jit
 from .delaunay import init_rectangle, insert, locate, orient2d
-from .raster import row_span
+from .raster import walk_next, walk_span, walk_start
 
 MAX_FREE = 96     # largest N1 + 1 handled (else the vertex is skipped)
 MAX_LOCAL = 1024  # largest 3-ring handled
@@ -90,8 +90,11 @@ def _tri_moments(x0, y0, x1, y1, x2, y2, sums, width, height, mom, g, ff):
     a0 = -(y2 - y1) * inv
     a1 = -(y0 - y2) * inv
     a2 = -a0 - a1
-    for y in range(max(min(y0, y1, y2), 0), min(max(y0, y1, y2), height - 1) + 1):
-        lo, hi = row_span(x0, y0, x1, y1, x2, y2, y, width, height)
+    top = min(y0, y1, y2)
+    edges = walk_start(x0, y0, x1, y1, x2, y2, top)
+    for y in range(top, max(y0, y1, y2) + 1):
+        lo, hi = walk_span(edges, y, width, height)
+        edges = walk_next(edges)
         if lo > hi:
             continue
         # with u = x - lo: l_i = a_i u + k_i; n, su, suu are the counts of 1, u, u^2
