@@ -252,8 +252,9 @@ def test_bad_arguments_raise_value_errors():
         codec.encode(img, metric="nope")
     with pytest.raises(ValueError, match="corners"):
         codec.encode(img, max_bytes=10)
-    with pytest.raises(ValueError, match="effort"):
-        codec.encode(img, effort=-1)
+    for effort in (-1, 1.5, None, "x"):
+        with pytest.raises(ValueError, match="effort"):
+            codec.encode(img, effort=effort)
 
 
 def test_header_validation_names_the_problem():
