@@ -23,7 +23,7 @@ LEVEL_GROWTH = 8.0  # camera at 1%: x2 levels cost 9.9% more than one level, x4 
 DEFAULT_EFFORT = 3
 """Passes of vertex relocation (`codec.relocate`) after refinement, for fitted values:
 +1.3-2.6 dB at equal bytes on camera, astronaut and coffee at 0.4-2% of the pixels,
-for 1-2 ms a point; the earlier progressive levels get 0.4-1.3 dB worse."""
+for about 1 ms a point; the earlier progressive levels get 0.4-1.3 dB worse."""
 RELOCATE_RADIUS = 2  # candidates up to 2 grid steps away: +1.94 dB mean against +1.64 at 1
 RELOCATE_TRIES = 2  # relocations at fewer points when one pushes a file over max_bytes
 

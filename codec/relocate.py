@@ -131,31 +131,40 @@ def _row_sums(img):
 
 
 @jit
-def _cached(tris, k, ctris, cn, moved):
-    """Index of triangle ``tris[k]`` among ``ctris[:cn]`` (same cyclic order), or -1.
+def _cached(tris, k, ctris, moved, lookup, gen):
+    """Index of triangle ``tris[k]`` among the region's triangles ``ctris`` (same cyclic
+    order), or -1.
 
-    Triangles with the vertex ``moved`` never match (their shape changed)."""
+    ``lookup`` is ``(start, items, rstamp, rindex)``: the triangles of each vertex in the
+    sweep's mesh, and for its triangles ``rstamp == gen`` in the region at ``rindex``, so
+    only the few triangles around one vertex are compared. Triangles with the vertex
+    ``moved`` never match (their shape changed)."""
+    start, items, rstamp, rindex = lookup
     a, b, c = tris[k, 0], tris[k, 1], tris[k, 2]
     if a == moved or b == moved or c == moved:
         return -1
-    for j in range(cn):
-        p, q, r = ctris[j, 0], ctris[j, 1], ctris[j, 2]
-        if ((a == p and b == q and c == r) or (a == q and b == r and c == p)
-                or (a == r and b == p and c == q)):
+    for q in range(start[a], start[a + 1]):
+        t = items[q]
+        if rstamp[t] != gen:
+            continue
+        j = rindex[t]
+        p, q2, r = ctris[j, 0], ctris[j, 1], ctris[j, 2]
+        if ((a == p and b == q2 and c == r) or (a == q2 and b == r and c == p)
+                or (a == r and b == p and c == q2)):
             return j
     return -1
 
 
 @jit
 def _region_fit(tris, ntri, px, py, vals, slot, nfree, sums, A, B, X, mom, g, ff,
-                store, ctris, cn, moved, cmom, cg, cff):
+                store, ctris, lookup, gen, moved, cmom, cg, cff):
     """Least squares over the pixels of triangles ``tris[:ntri]`` (global indices) with
     the vertices of ``slot >= 0`` free, the others at ``vals``. Fills ``X`` (nfree, ch)
     with the optimum and returns its squared error (inf if singular).
 
     ``store``: keep each triangle's pixel sums in row k of ``cmom, cg, cff``; otherwise
-    reuse those of the triangles ``ctris[:cn]`` of such a call that are unchanged and do
-    not have the vertex ``moved``."""
+    reuse those of the triangles ``ctris`` of such a call that are unchanged and do not
+    have the vertex ``moved`` (found with `_cached`)."""
     height, width, channels = sums.shape[1], sums.shape[2] - 1, sums.shape[3]
     A[:nfree, :nfree] = 0.0
     B[:nfree, :] = 0.0
@@ -163,7 +172,7 @@ def _region_fit(tris, ntri, px, py, vals, slot, nfree, sums, A, B, X, mom, g, ff
     idx = np.empty(3, np.int64)
     blk = np.empty((3, 3))
     for k in range(ntri):
-        j = -1 if store else _cached(tris, k, ctris, cn, moved)
+        j = -1 if store else _cached(tris, k, ctris, moved, lookup, gen)
         if j >= 0:
             idx[0], idx[1], idx[2] = ctris[j, 0], ctris[j, 1], ctris[j, 2]
             for i in range(6):
@@ -298,6 +307,8 @@ def _sweep(px, py, n, width, height, grid, offsets, sums, vals, occ, done, mesh,
     stamp = np.zeros(n, np.int64)
     level = np.zeros(n, np.int64)
     rstamp = np.zeros(m, np.int64)
+    rindex = np.zeros(m, np.int64)
+    lookup = (start, items, rstamp, rindex)
     slot = np.full(n, -1, np.int64)
     stale = np.zeros(n, np.bool_)
     ring = np.empty(MAX_LOCAL, np.int64)
@@ -350,6 +361,7 @@ def _sweep(px, py, n, width, height, grid, offsets, sums, vals, occ, done, mesh,
                     t = items[q]
                     if rstamp[t] != gen:
                         rstamp[t] = gen
+                        rindex[t] = nreg
                         if nreg >= MAX_REGION:
                             ok = False
                             break
@@ -363,7 +375,7 @@ def _sweep(px, py, n, width, height, grid, offsets, sums, vals, occ, done, mesh,
             _release(ring, cnt, slot)
             continue
         e_old = _region_fit(region, nreg, px, py, vals, slot, nfree, sums, A, B, X, mom, g,
-                            ff, True, region, 0, v, cmom, cg, cff)
+                            ff, True, region, lookup, gen, v, cmom, cg, cff)
         if not np.isfinite(e_old):  # singular: no baseline to compare moves against
             _release(ring, cnt, slot)
             continue
@@ -439,7 +451,7 @@ def _sweep(px, py, n, width, height, grid, offsets, sums, vals, occ, done, mesh,
                 px[v], py[v] = ox, oy
                 continue
             e_new = _region_fit(cand, ncand, px, py, vals, slot, nfree, sums, A, B, X, mom,
-                                g, ff, False, region, nreg, v, cmom, cg, cff)
+                                g, ff, False, region, lookup, gen, v, cmom, cg, cff)
             px[v], py[v] = ox, oy
             if e_new < best_e:
                 best_e = e_new
