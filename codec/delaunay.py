@@ -257,10 +257,17 @@ def init_rectangle(mesh, width, height):
     legalize(mesh, stack, 1, no_dirty, np.empty(0, np.bool_), 0)
 
 
+def flip_stack(mesh):
+    """Scratch space for `insert_all`'s flips, for a mesh of this capacity."""
+    return np.empty(max(64, 2 * len(mesh.tri) // 3 + 8), np.int64)
+
+
 @jit
-def _insert_all(mesh, order):
-    """Insert points ``order`` (indices already stored in px/py) by walking; status code."""
-    stack = np.empty(max(64, 2 * mesh.tri.shape[0] // 3 + 8), np.int64)
+def insert_all(mesh, order, stack):
+    """Insert points ``order`` (indices already stored in px/py) by walking; status code.
+
+    ``stack`` is scratch space (`flip_stack`).
+    """
     no_dirty = np.empty(0, np.int64)
     no_flags = np.empty(0, np.bool_)
     t = 0
@@ -343,7 +350,7 @@ def add_points(mesh, xy):
     order = np.argsort(hilbert_keys(x, y, order_bits), kind="stable")
     mesh.px[first:first + len(xy)] = x
     mesh.py[first:first + len(xy)] = y
-    status = _insert_all(mesh, (first + order).astype(np.int64))
+    status = insert_all(mesh, (first + order).astype(np.int64), flip_stack(mesh))
     if status == DUPLICATE:
         raise ValueError("duplicate point")
     if status == OUTSIDE:

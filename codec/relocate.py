@@ -24,31 +24,13 @@ import numpy as np
 
 from . import delaunay, fit
 from ._jit import jit
-from .delaunay import init_rectangle, insert, locate, orient2d
+from .delaunay import init_rectangle, insert, insert_all, locate, orient2d
 from .raster import walk_next, walk_span, walk_start
 
 MAX_FREE = 96     # largest N1 + 1 handled (else the vertex is skipped)
 MAX_LOCAL = 1024  # largest 3-ring handled
 MAX_REGION = 512  # largest triangle count of R
 MIN_GAIN = 1e-6   # a move must lower the squared error by more than this (float noise)
-
-
-@jit
-def _triangulate(px, py, n, width, height, mesh, stack):
-    """Delaunay triangulation of points 0..n-1 (0..3 the corners) into ``mesh``."""
-    init_rectangle(mesh, width, height)
-    no_dirty = np.empty(0, np.int64)
-    no_flags = np.empty(0, np.bool_)
-    t = 0
-    for p in range(4, n):
-        mesh.px[p], mesh.py[p] = px[p], py[p]
-        t = locate(mesh, px[p], py[p], t)
-        if t < 0:
-            return False
-        if insert(mesh, p, t, stack, no_dirty, no_flags, 0) < 0:
-            return False
-        mesh.count[0] += 1
-    return True
 
 
 @jit
@@ -296,7 +278,10 @@ def _sweep(px, py, n, width, height, grid, offsets, sums, vals, occ, done, mesh,
     of moves, or -1 if the triangulation failed.
     """
     channels = sums.shape[3]
-    if not _triangulate(px, py, n, width, height, mesh, stack):
+    init_rectangle(mesh, width, height)
+    mesh.px[:n] = px
+    mesh.py[:n] = py
+    if insert_all(mesh, np.arange(4, n), stack) != delaunay.OK:
         return -1
     m = mesh.count[1]
     tri = mesh.tri
@@ -392,14 +377,7 @@ def _sweep(px, py, n, width, height, grid, offsets, sums, vals, occ, done, mesh,
             lmap[nl] = u
             bmesh.px[nl], bmesh.py[nl] = px[u], py[u]
             nl += 1
-        t = 0
-        for p in range(4, nl):
-            t = locate(bmesh, bmesh.px[p], bmesh.py[p], t)
-            if t < 0 or insert(bmesh, p, t, lstack, no_dirty, no_flags, 0) < 0:
-                nl = -1
-                break
-            bmesh.count[0] += 1
-        if nl < 0:
+        if insert_all(bmesh, np.arange(4, nl), lstack) != delaunay.OK:
             _release(ring, cnt, slot)
             continue
         best_x, best_y = -1, -1
@@ -578,10 +556,10 @@ def relocate(image, points, grid=1, passes=3, radius=1):
         return pts
 
     mesh = delaunay.empty_mesh(n)
-    stack = np.empty(max(64, 2 * len(mesh.tri) // 3 + 8), np.int64)
+    stack = delaunay.flip_stack(mesh)
     lmesh = delaunay.empty_mesh(MAX_LOCAL + 8)
     bmesh = delaunay.empty_mesh(MAX_LOCAL + 8)
-    lstack = np.empty(max(64, 2 * len(lmesh.tri) // 3 + 8), np.int64)
+    lstack = delaunay.flip_stack(lmesh)
     offsets = _offsets(radius)
     sums = _row_sums(img)
     vals = _global_fit(px, py, img, img[py, px])
