@@ -304,24 +304,20 @@ def _image3(image):
     if arr.ndim != 3 or arr.shape[2] < 1 or arr.size == 0:
         raise ValueError(f"expected an (h, w) or (h, w, channels) image, got shape {arr.shape}")
     if np.issubdtype(arr.dtype, np.integer):
-        lo, hi = int(arr.min()), int(arr.max())
+        lo, hi, integral = int(arr.min()), int(arr.max()), True
     elif np.issubdtype(arr.dtype, np.floating):
         arr = np.ascontiguousarray(arr, dtype=np.float64)
         if not np.isfinite(arr).all():
             raise ValueError("image has NaN or infinite values")
-        lo, hi = float(arr.min()), float(arr.max())
-        if not (np.floor(arr) == arr).all():
-            lo = hi = None
+        lo, hi, integral = float(arr.min()), float(arr.max()), bool((np.floor(arr) == arr).all())
     else:
         raise ValueError(f"unsupported image dtype {arr.dtype}")
-    if lo is not None:
-        if max(-lo, hi) >= 2 ** 31:
-            raise ValueError("image values must lie within +-2**31 in the coded domain")
+    if max(-lo, hi) >= 2 ** 31:
+        raise ValueError("image values must lie within +-2**31 in the coded domain")
+    if integral:  # int32 holds every value the check above lets through
         for t in _COMPACT_TYPES:
             if np.iinfo(t).min <= lo and hi <= np.iinfo(t).max:
                 return np.ascontiguousarray(arr, dtype=t)
-    if np.abs(arr).max() >= 2.0 ** 31:
-        raise ValueError("image values must lie within +-2**31 in the coded domain")
     return arr
 
 
