@@ -261,9 +261,8 @@ class _Prefixes:
         for _ in range(RELOCATE_TRIES):
             points = relocate.relocate(self.coded, plain.points[:n], grid=self.grid,
                                        passes=effort, radius=RELOCATE_RADIUS)
-            at_points = self.coded[points[:, 1], points[:, 0]]
-            self._use(dataclasses.replace(plain, points=points,
-                                          values=np.floor(at_points + 0.5).astype(np.int64)))
+            at_points = fit.on_grid(self.coded[points[:, 1], points[:, 0]], self.coded)
+            self._use(dataclasses.replace(plain, points=points, values=at_points))
             values = self.values(n)
             if self.targets.any() and not self.meets_targets(n, values):
                 self._use(plain)  # the plain file is known to meet them
