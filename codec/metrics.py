@@ -60,6 +60,14 @@ def _sample(metric, fv, gv, e2, czdsum, sumf, match):
 
 
 @jit_inline
+def _is_vertex(skip, x, y):
+    """Is ``(x, y)`` one of the three rows of ``skip``? (Unrolled: a loop over a
+    runtime length compiles to vector code whose setup costs more than the pixels.)"""
+    return ((x == skip[0, 0] and y == skip[0, 1]) or (x == skip[1, 0] and y == skip[1, 1])
+            or (x == skip[2, 0] and y == skip[2, 1]))
+
+
+@jit_inline
 def _pixel(f, curv, metric, channels, y, x, g0, g, r, dg, dr, den, stats, acc, skip, grid,
            best, cand):
     """Pixel ``(x, y)`` of `scan_span`, where channel 0's plane is ``g0`` (the others' are
@@ -84,13 +92,8 @@ def _pixel(f, curv, metric, channels, y, x, g0, g, r, dg, dr, den, stats, acc, s
         a = a / curv[y, x]
         sumabsk += a
         maxabsk = max(maxabsk, a)
-    if a > best and x % grid == 0 and y % grid == 0:
-        vertex = False
-        for i in range(skip.shape[0]):
-            if skip[i, 0] == x and skip[i, 1] == y:
-                vertex = True
-        if not vertex:
-            best, cand = a, y * f.shape[1] + x
+    if a > best and x % grid == 0 and y % grid == 0 and not _is_vertex(skip, x, y):
+        best, cand = a, y * f.shape[1] + x
     return (sse, sumabs, maxabs, matches, sumabsk, maxabsk, czdsum, sumf, sum0), best, cand
 
 
@@ -103,9 +106,13 @@ def _merge(a, b):
 
 @jit_inline
 def _zero(f):
-    """Zero of the type of an error square: int64 for integer images, summed exactly."""
+    """Zero of the type of an error square: int64 for integer images, summed exactly.
+
+    (The ``int8`` makes it signed: numba types ``uint8 - uint8`` as uint64, and uint64
+    plus int64 as float64.)
+    """
     v = f[0, 0, 0]
-    return v - v
+    return (v - v) - np.int8(0)
 
 
 @jit_inline
@@ -117,7 +124,7 @@ def scan_span(f, curv, metric, channels, y, lo, hi, g, r, dg, dr, den, stats, sk
     and left undefined); ``channels`` is ``g.shape[0]``, an argument so that a caller can
     make it a constant. The key is ``|e|``, or ``|e| / k`` for LMAE/LAVS; ties go to the
     first pixel. Only pixels whose coordinates are multiples of ``grid`` can be
-    candidates, and never those in ``skip`` (vertex ``(x, y)`` rows). Statistics the
+    candidates, and never those in ``skip`` (three vertex ``(x, y)`` rows). Statistics the
     metric's score does not read are left alone: with ``metric`` constant, the compiler
     drops their work.
     """
