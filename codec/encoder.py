@@ -20,6 +20,12 @@ camera and astronaut (gray), grid 2 against grid 1: +0.5-1.1 dB at 0.03-0.05 bpp
 -0.05..+0.2 dB at 0.1 bpp (0.7% expected), -0.5 dB at 0.15 bpp (1.1%)."""
 TYPICAL_BITS_PER_POINT = 14  # to guess the points a byte budget buys (12-16 measured)
 LEVEL_GROWTH = 8.0  # camera at 1%: x2 levels cost 9.9% more than one level, x4 6.8%, x8 5.7%
+FIRST_LEVEL = 16
+"""Fewest points of the level after the corners. A level costs bytes of its own (its
+chunk, the coder's flush, and which level each point is in); levels counted down from
+the last one, with none smaller than this, gave +0.1-0.3 dB at 0.05 bpp and +0.0-0.04 dB
+at 0.1 bpp on camera, astronaut, coffee and moon (`max_bytes`), against levels counted up
+from the corners (whose last level held 50-90% of the points)."""
 DEFAULT_EFFORT = 3
 """Passes of vertex relocation (`codec.relocate`) after refinement, for fitted values:
 +1.3-2.6 dB at equal bytes on camera, astronaut and coffee at 0.4-2% of the pixels,
@@ -28,21 +34,19 @@ RELOCATE_RADIUS = 2  # candidates up to 2 grid steps away: +1.94 dB mean against
 RELOCATE_TRIES = 2  # relocations at fewer points when one pushes a file over max_bytes
 
 
-def level_sizes(n_points, n_corners, growth=LEVEL_GROWTH):
-    """Points per level: the corners, then levels growing ``growth`` times each.
+def level_sizes(n_points, n_corners, growth=LEVEL_GROWTH, first=FIRST_LEVEL):
+    """Points per level: the corners, then levels ``growth`` times larger each.
 
-    Level k >= 1 ends at about ``n_corners * growth**k`` points; the last level takes the
-    rest, so no level is empty.
+    Counted down from the whole: level ends at ``n_points``, ``n_points / growth``,
+    ``n_points / growth**2``... (rounded), down to the last end that leaves at least
+    ``first`` points after the corners. So the last level holds about ``1 - 1/growth``
+    of the points, whatever their count, and no level is empty.
     """
-    sizes = [n_corners]
-    end = n_corners
-    while end < n_points:
-        nxt = min(n_points, max(end + 1, int(round(end * growth))))
-        if n_points - nxt < (nxt - end) / 2:  # fold a small tail into this level
-            nxt = n_points
-        sizes.append(nxt - end)
-        end = nxt
-    return sizes
+    ends = [n_points]
+    while ends[-1] / growth - n_corners >= first:
+        ends.append(int(round(ends[-1] / growth)))
+    bounds = [n_corners] + ends[::-1]
+    return [n_corners] + [b - a for a, b in zip(bounds, bounds[1:]) if b > a]
 
 
 def write(points, values, header):

@@ -212,11 +212,14 @@ def test_relocation_sharpens_files_within_the_same_budget():
 
 def test_progressive_levels_grow_geometrically():
     assert encoder.level_sizes(4, 4) == [4]
-    sizes = encoder.level_sizes(2621, 4, growth=2.0)
-    assert sizes[:4] == [4, 4, 8, 16] and sum(sizes) == 2621
-    assert encoder.level_sizes(2621, 4) == [4, 28, 224, 2365]  # x8, small tail folded
     assert encoder.level_sizes(2, 2) == [2]
-    assert sum(encoder.level_sizes(9, 4)) == 9
+    assert encoder.level_sizes(9, 4) == [4, 5]  # too few points for a second level
+    assert encoder.level_sizes(2621, 4) == [4, 37, 287, 2293]  # ends 2621/8**k
+    assert encoder.level_sizes(840, 4) == [4, 101, 735]  # 840/64 - 4 < 16: no third level
+    sizes = encoder.level_sizes(2621, 4, growth=2.0)
+    assert sum(sizes) == 2621 and sizes[-1] == 2621 - 1310 and sizes[1] >= 16
+    ends = np.cumsum(sizes)
+    assert np.allclose(ends[2:] / ends[1:-1], 2.0, rtol=0.03)
 
 
 @pytest.mark.parametrize("shape", [(1, 1), (1, 40), (40, 1), (2, 2), (3, 1)])
