@@ -3,7 +3,7 @@ import dataclasses
 
 import numpy as np
 
-from . import delaunay, entropy, fit, quantize, raster, relocate
+from . import entropy, fit, quantize, raster, relocate
 from . import format as fmt
 from .mesh import ProgressiveMesh
 from .metrics import METRICS, metric_id
@@ -232,9 +232,7 @@ class _Prefixes:
         """
         if self._last_fit[0] != n:
             points = self.res.points[:n]
-            _, triangles = delaunay.triangulate(points[self.n_corners:], self.width,
-                                                self.height)
-            fitted = fit.least_squares_fit(points, triangles, self.coded, self.res.values[:n])
+            triangles, fitted = fit.delaunay_fit(points, self.coded, self.res.values[:n])
             self._last_fit = (n, (points, triangles, fitted))
         return self._last_fit[1]
 

@@ -9,7 +9,7 @@ conjugate gradients. The fitted values are then rounded to the coded integer gri
 """
 import numpy as np
 
-from . import raster
+from . import delaunay, raster
 from ._jit import jit
 
 
@@ -122,6 +122,14 @@ def least_squares_fit(points, triangles, image, start, iterations=500, tolerance
                                  tolerance)
         out[:, ch] = x if np.isfinite(x).all() else start[:, ch]
     return out
+
+
+def delaunay_fit(points, image, start):
+    """The Delaunay triangles of ``points`` (the four image corners first) and the
+    `least_squares_fit` values over them: ``(triangles, values)``."""
+    height, width = image.shape[:2]
+    _, triangles = delaunay.triangulate(points[4:], width, height)
+    return triangles, least_squares_fit(points, triangles, image, start)
 
 
 def on_grid(values, image, scale=1.0):

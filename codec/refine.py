@@ -496,10 +496,10 @@ def refine(image, metric="SVS", *, points=None, density=None, rmse=None, psnr=No
         Stops at the first point count where any rule holds, or when no pixel is left
         with an error.
     """
-    f = _image3(image)
+    refiner = Refiner(image, metric, grid)
     if psnr is not None and peak is None:
         peak = default_peak(np.asarray(image).dtype, image)
-    budget, target_sse, target_err = _targets(f, points, density, rmse, psnr, max_error, peak)
-    refiner = Refiner(f, metric, grid)
+    budget, target_sse, target_err = _targets(refiner.image, points, density, rmse, psnr,
+                                              max_error, peak)
     refiner.run(budget, target_sse, target_err, progress)
     return refiner.result()

@@ -478,13 +478,6 @@ def _count(name, value, least):
     return count
 
 
-def _global_fit(px, py, img, start):
-    """Least-squares vertex values of the Delaunay mesh of the points."""
-    height, width = img.shape[:2]
-    _, triangles = delaunay.triangulate(np.stack([px[4:], py[4:]], 1), width, height)
-    return fit.least_squares_fit(np.stack([px, py], 1), triangles, img, start)
-
-
 def relocate(image, points, grid=1, passes=3, radius=1):
     """Move vertices to nearby grid pixels where that lowers the least-squares error.
 
@@ -562,10 +555,10 @@ def relocate(image, points, grid=1, passes=3, radius=1):
     lstack = delaunay.flip_stack(lmesh)
     offsets = _offsets(radius)
     sums = _row_sums(img)
-    vals = _global_fit(px, py, img, img[py, px])
+    vals = fit.delaunay_fit(np.stack([px, py], 1), img, img[py, px])[1]
     for p in range(passes):
         if p > 0:
-            vals = _global_fit(px, py, img, vals)
+            vals = fit.delaunay_fit(np.stack([px, py], 1), img, vals)[1]
         done = np.zeros(n, np.bool_)
         done[:4] = True
         moved = 0
