@@ -21,6 +21,7 @@ ADAPT_SHIFT = 5
 MAX_K = 48  # unary length limit: values below 2**47
 BANK = MAX_K + MAX_K * MAX_K  # unary models, then mantissa models per (k, bit)
 TOP = 1 << 24
+MAX_TRIM = 4  # trailing zero bytes a level may drop (the decoder's read-ahead allowance)
 
 
 def new_models(channels):
@@ -94,6 +95,13 @@ def _encode_level(gaps, values_u, models, out):
     for i in range(values_u.shape[0]):
         for c in range(values_u.shape[1]):
             _encode_uint(st, out, models, 1 + c, values_u[i, c])
+    # Any code in [low, low + range) decodes the same; the one with the most trailing
+    # zero bits ends the stream in zero bytes, which `encode_level` drops.
+    for k in range(32, -1, -1):
+        v = ((st[0] + st[1] - 1) >> k) << k
+        if v >= st[0]:
+            st[0] = v
+            break
     for _ in range(5):
         _shift_low(st, out)
     return st[4]
@@ -110,7 +118,11 @@ def encode_level(gaps, values_u, models):
     # each bit costs at most 12 bits of output; generous room, trimmed after
     out = np.zeros(16 + 12 * (len(gaps) + values_u.size) * 2 * MAX_K // 8, np.uint8)
     end = _encode_level(gaps, values_u, models, out)
-    return out[:end].tobytes()
+    # Decoders read bytes past the end as 0 and accept reading up to 4 of them.
+    trimmed = end
+    while trimmed > end - MAX_TRIM and out[trimmed - 1] == 0:
+        trimmed -= 1
+    return out[:trimmed].tobytes()
 
 
 # ---- decoder ----------------------------------------------------------------------

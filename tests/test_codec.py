@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import codec
-from codec import encoder, format as fmt, quantize
+from codec import encoder, entropy, format as fmt, quantize
 from codec.mesh import ProgressiveMesh
 
 DATA = Path(__file__).parent / "data"
@@ -220,6 +220,25 @@ def test_progressive_levels_grow_geometrically():
     assert sum(sizes) == 2621 and sizes[-1] == 2621 - 1310 and sizes[1] >= 16
     ends = np.cumsum(sizes)
     assert np.allclose(ends[2:] / ends[1:-1], 2.0, rtol=0.03)
+
+
+def test_levels_end_in_dropped_zero_bytes_and_still_decode():
+    rng = np.random.default_rng(3)
+    trimmed = 0
+    for _ in range(300):
+        gaps = rng.geometric(rng.choice([0.02, 0.3, 0.9]), int(rng.integers(0, 40))) - 1
+        values = rng.geometric(rng.choice([0.01, 0.2, 0.7]), (int(rng.integers(0, 40)), 3)) - 1
+        data = entropy.encode_level(gaps, values, entropy.new_models(3))
+        models = entropy.new_models(3)
+        decoded = entropy.decode_level(data, models, len(gaps), len(values), 3, 1 << 40)
+        assert decoded is not None
+        assert (decoded[0] == gaps).all() and (decoded[1] == values).all()
+        padded = entropy.decode_level(data + bytes(4), entropy.new_models(3), len(gaps),
+                                      len(values), 3, 1 << 40)
+        assert (padded[1] == values).all()  # the dropped bytes were zeros
+        trimmed += data[-1:] != b"\0"
+    # the flush ends in zero bytes and they are dropped (up to entropy.MAX_TRIM of them)
+    assert trimmed >= 290
 
 
 @pytest.mark.parametrize("shape", [(1, 1), (1, 40), (40, 1), (2, 2), (3, 1)])
