@@ -21,7 +21,7 @@ ADAPT_SHIFT = 5
 MAX_K = 48  # unary length limit: values below 2**47
 BANK = MAX_K + MAX_K * MAX_K  # unary models, then mantissa models per (k, bit)
 TOP = 1 << 24
-MAX_TRIM = 4  # trailing zero bytes a level may drop (the decoder's read-ahead allowance)
+READ_AHEAD = 4  # bytes past a level's end the decoder may read (as 0), and so may be dropped
 
 
 def new_models(channels):
@@ -118,9 +118,9 @@ def encode_level(gaps, values_u, models):
     # each bit costs at most 12 bits of output; generous room, trimmed after
     out = np.zeros(16 + 12 * (len(gaps) + values_u.size) * 2 * MAX_K // 8, np.uint8)
     end = _encode_level(gaps, values_u, models, out)
-    # Decoders read bytes past the end as 0 and accept reading up to 4 of them.
+    # Decoders read bytes past the end as 0, up to READ_AHEAD of them.
     trimmed = end
-    while trimmed > end - MAX_TRIM and out[trimmed - 1] == 0:
+    while trimmed > end - READ_AHEAD and out[trimmed - 1] == 0:
         trimmed -= 1
     return out[:trimmed].tobytes()
 
@@ -182,8 +182,8 @@ def _decode_level(data, models, n_gaps, channels, limit, gaps, values_u):
             values_u[i, c] = _decode_uint(st, data, models, 1 + c)
             if values_u[i, c] < 0:
                 return False
-    # the coder reads 4 bytes ahead of what it decodes; more than that ran off the end
-    return st[2] <= data.shape[0] + 4
+    # the coder reads READ_AHEAD bytes ahead of what it decodes; more ran off the end
+    return st[2] <= data.shape[0] + READ_AHEAD
 
 
 def decode_level(data, models, n_gaps, n_values, channels, limit):

@@ -555,10 +555,9 @@ def relocate(image, points, grid=1, passes=3, radius=1):
     lstack = delaunay.flip_stack(lmesh)
     offsets = _offsets(radius)
     sums = _row_sums(img)
-    vals = fit.delaunay_fit(np.stack([px, py], 1), img, img[py, px])[1]
-    for p in range(passes):
-        if p > 0:
-            vals = fit.delaunay_fit(np.stack([px, py], 1), img, vals)[1]
+    vals = img[py, px]  # where the first fit starts; each pass refits from the last
+    for _ in range(passes):
+        vals = fit.delaunay_fit(np.stack([px, py], 1), img, vals)[1]
         done = np.zeros(n, np.bool_)
         done[:4] = True
         moved = 0

@@ -233,11 +233,11 @@ def test_levels_end_in_dropped_zero_bytes_and_still_decode():
         decoded = entropy.decode_level(data, models, len(gaps), len(values), 3, 1 << 40)
         assert decoded is not None
         assert (decoded[0] == gaps).all() and (decoded[1] == values).all()
-        padded = entropy.decode_level(data + bytes(4), entropy.new_models(3), len(gaps),
-                                      len(values), 3, 1 << 40)
+        padded = entropy.decode_level(data + bytes(entropy.READ_AHEAD), entropy.new_models(3),
+                                      len(gaps), len(values), 3, 1 << 40)
         assert (padded[1] == values).all()  # the dropped bytes were zeros
         trimmed += data[-1:] != b"\0"
-    # the flush ends in zero bytes and they are dropped (up to entropy.MAX_TRIM of them)
+    # the flush ends in zero bytes and they are dropped (up to entropy.READ_AHEAD of them)
     assert trimmed >= 290
 
 
