@@ -1,0 +1,182 @@
+"""Pillow plugin: ``import codec.pillow``, then `PIL.Image.open` and ``im.save`` know .tri.
+
+Laid out as Pillow's own plugins (``QoiImagePlugin``): `_accept` checks the signature,
+`TriImageFile._open` reads only the header (size, mode, metadata), and the ``"tri"``
+decoder decodes the levels when the pixels are loaded. ``draft`` and ``reduce`` (so also
+``thumbnail``) decode only the levels a smaller picture needs. Saving takes the
+encoder's options: ``im.save("x.tri", psnr=30)``, ``points=``, ``density=``, ``rmse=``,
+``max_error=``, ``max_bytes=``, ``effort=``, ``metric=``, ``levels=``; the ICC profile,
+EXIF orientation (and a ``georef=`` `codec.metadata.Georef`) are kept as ancillary chunks.
+
+Modes: ``L``, ``LA``, ``RGB``, ``RGBA`` (8-bit), ``I;16`` (16-bit), ``I`` (written as
+16-bit, unsigned or signed, whichever holds the values; int16 files open as ``I``) and
+``F`` (float32; float64 files open as ``F``, rounded to float32).
+"""
+import math
+
+import numpy as np
+from PIL import Image, ImageFile
+
+from . import metadata
+from .decoder import decode, read_header
+from .encoder import encode
+from .format import SIGNATURE, TriFormatError
+
+FORMAT = "TRI"
+EXTENSION = ".tri"
+MIME = "image/x-tri"
+SAVE_OPTIONS = ("metric", "points", "density", "rmse", "psnr", "max_error", "max_bytes",
+                "effort", "levels")
+_FIRST_READ = 64  # bytes read for the header at first, doubled while it is incomplete
+
+# (sample dtype, channels) -> (Pillow mode, raw mode, dtype of the raw samples)
+_MODES = {
+    ("uint8", 1): ("L", "L", np.uint8),
+    ("uint8", 2): ("LA", "LA", np.uint8),
+    ("uint8", 3): ("RGB", "RGB", np.uint8),
+    ("uint8", 4): ("RGBA", "RGBA", np.uint8),
+    ("uint16", 1): ("I;16", "I;16", np.dtype("<u2")),
+    ("int16", 1): ("I", "I", np.dtype("<i4")),
+    ("float32", 1): ("F", "F", np.dtype("<f4")),
+    ("float64", 1): ("F", "F", np.dtype("<f4")),
+}
+
+
+def _accept(prefix):
+    return prefix[:len(SIGNATURE)] == SIGNATURE
+
+
+def _read_header(fp):
+    """The header of the file at ``fp``, reading little more than the header's bytes."""
+    data = fp.read(_FIRST_READ)
+    while True:
+        try:
+            return read_header(data)
+        except TriFormatError:
+            more = fp.read(len(data))
+            if not more:
+                raise
+            data += more
+
+
+def level_for(header, size):
+    """The coarsest level whose points are enough for a picture of ``size`` (w, h).
+
+    A picture ``s`` times smaller on a side shows about ``1/s^2`` of the detail, so it
+    needs that share of the points; levels hold cumulative counts, and the first level
+    that reaches the share is the answer (the last one for the full size).
+    """
+    scale = max(size[0] / header.width, size[1] / header.height)
+    cumulative = np.cumsum(header.levels)
+    wanted = cumulative[-1] * min(1.0, scale) ** 2
+    return int(np.searchsorted(cumulative, wanted))
+
+
+class TriImageFile(ImageFile.ImageFile):
+    format = FORMAT
+    format_description = "Triangulated image (.tri)"
+
+    def _open(self):
+        header = _read_header(self.fp)
+        key = (str(header.dtype), header.channels)
+        if key not in _MODES:
+            raise ValueError(f".tri image of {header.channels} {header.dtype} channels has no "
+                             "Pillow mode; decode it with codec.decode")
+        self._mode = _MODES[key][0]
+        self._size = (header.width, header.height)
+        self.tri_header = header
+        meta = metadata.read_metadata(header.chunks)
+        if meta.icc_profile is not None:
+            self.info["icc_profile"] = meta.icc_profile
+        if meta.orientation is not None:
+            exif = Image.Exif()
+            exif[metadata.EXIF_ORIENTATION] = meta.orientation
+            self.info["exif"] = exif.tobytes()
+        if meta.georef is not None:
+            self.info["georef"] = meta.georef
+        self._set_level(len(header.levels) - 1)
+
+    def _set_level(self, level):
+        self.tri_level = level
+        self.tile = [ImageFile._Tile("tri", (0, 0) + self.size, 0,
+                                     (level, str(self.tri_header.dtype), self.tri_header.channels))]
+
+    def draft(self, mode, size):
+        """Decode only the levels a picture of ``size`` needs; the size stays the same.
+
+        The mode cannot change. Returns ``(mode, box)`` as Pillow's ``draft`` does, the
+        box being the whole image, or None once the pixels are loaded.
+        """
+        if not self.tile or size is None:
+            return None
+        self._set_level(level_for(self.tri_header, size))
+        return self.mode, (0, 0) + self.size
+
+    def reduce(self, factor, box=None):
+        """`PIL.Image.Image.reduce`, decoding only the levels the smaller picture needs."""
+        fx, fy = (factor, factor) if isinstance(factor, int) else factor
+        self.draft(None, (math.ceil(self.width / fx), math.ceil(self.height / fy)))
+        return super().reduce(factor, box)
+
+
+class TriDecoder(ImageFile.PyDecoder):
+    _pulls_fd = True
+
+    def decode(self, buffer):
+        level, dtype, channels = self.args
+        try:
+            image = decode(self.fd.read(), level=level,
+                           strict=not ImageFile.LOAD_TRUNCATED_IMAGES)
+        except TriFormatError as exc:
+            raise OSError(f"broken .tri file: {exc}") from exc
+        _, rawmode, raw = _MODES[(dtype, channels)]
+        self.set_as_raw(np.ascontiguousarray(image, raw).tobytes(), rawmode)
+        return -1, 0
+
+
+def _array(im):
+    """The samples of a Pillow image as the array `codec.encode` takes."""
+    if im.mode == "1":
+        im = im.convert("L")
+    elif im.mode == "P":
+        im = im.convert("RGBA" if "transparency" in im.info else "RGB")
+    if im.mode not in ("L", "LA", "RGB", "RGBA", "I", "I;16", "I;16L", "I;16B", "F"):
+        raise ValueError(f"cannot write mode {im.mode} as .tri; convert it to L, RGB, "
+                         "I;16 or F")
+    arr = np.asarray(im)
+    if im.mode == "I":
+        lo, hi = int(arr.min()), int(arr.max())
+        for dtype in (np.uint16, np.int16):
+            info = np.iinfo(dtype)
+            if info.min <= lo and hi <= info.max:
+                return arr.astype(dtype)
+        raise ValueError(f"mode I values {lo}..{hi} fit neither 16-bit type")
+    return arr.astype(np.uint16) if im.mode.startswith("I;16") else arr
+
+
+def _save(im, fp, filename):
+    info = im.encoderinfo
+    options = {name: info[name] for name in SAVE_OPTIONS if info.get(name) is not None}
+    exif = info.get("exif")
+    if exif is None:
+        exif = im.getexif()
+    elif not isinstance(exif, Image.Exif):
+        loaded = Image.Exif()
+        loaded.load(exif)
+        exif = loaded
+    chunks = metadata.chunks_for(info.get("icc_profile", im.info.get("icc_profile")),
+                                 exif.get(metadata.EXIF_ORIENTATION),
+                                 info.get("georef", im.info.get("georef")))
+    fp.write(encode(_array(im), chunks=chunks + list(info.get("chunks", ())), **options))
+
+
+def register():
+    """Register the plugin with Pillow (done on import; calling it again is harmless)."""
+    Image.register_open(FORMAT, TriImageFile, _accept)
+    Image.register_decoder("tri", TriDecoder)
+    Image.register_save(FORMAT, _save)
+    Image.register_extension(FORMAT, EXTENSION)
+    Image.register_mime(FORMAT, MIME)
+
+
+register()
