@@ -1,0 +1,1036 @@
+// tri.js: a decoder for the .tri triangulated-image format, version 4, written from
+// format_spec/tri-format.md alone (section numbers below are the spec's). Plain ES module,
+// no dependencies; runs in browsers and node.
+//
+//   decode(bytes)            -> picture {width, height, channels, sampleType, levels,
+//                               pixels, truncated, chunks, points, levelsComplete}
+//   decodeMesh(bytes)        -> {points, values, triangles, ...}
+//   new TriDecoder().push(b) -> a picture of every point available so far, or null
+//   decodeStream(stream)     -> async generator of pictures
+//
+// Every bad input throws TriFormatError, whose `.rule` is the spec's rule name.
+//
+// Exactness: every value is a JS number holding an integer, and every formula is used
+// only where its magnitudes stay below 2^53 (where that is not guaranteed by the format's
+// bounds, a float estimate decides when it is certain and BigInt when it is not; the
+// `stats` counters record how often).
+
+/** Bad input: `rule` names the broken rule of the spec, e.g. 'header-crc'. */
+export class TriFormatError extends Error {
+  constructor(rule, message) {
+    super(`[${rule}] ${message}`);
+    this.name = 'TriFormatError';
+    this.rule = rule;
+  }
+}
+
+/** Pixels above which decoders refuse an image unless told otherwise (as the reference). */
+export const MAX_PIXELS = 2 ** 27;
+
+/** How often exact arithmetic needed BigInt (incircle, plane rows, samples); for benches. */
+export const stats = { incircleBig: 0, planeBig: 0, sampleBig: 0 };
+
+export const SAMPLE_TYPES = ['u8', 'u16', 'i16', 'f32', 'f64'];
+const ARRAYS = [Uint8Array, Uint16Array, Int16Array, Float32Array, Float64Array];
+const INT_RANGE = [[0, 255], [0, 65535], [-32768, 32767]];
+const F32_MAX = 3.4028234663852886e38;
+
+const SIGNATURE = [0x89, 0x54, 0x52];
+const V3_SIGNATURE = [0x89, 0x54, 0x52, 0x49, 0x0d, 0x0a, 0x1a, 0x0a];
+const VERSION = 4;
+const MAX_SIDE = 16384;
+const MAX_CODED = 2 ** 31;          // vertex values: |v| < 2^31
+const MAX_UNARY = 46;               // uint(): k must stay below this
+const BANK = 48 + (48 * 47) / 2;    // 48 unary models, then M[k][j], j < k < 48
+const NEED = Symbol('need more bytes');  // header parsing ran out of bytes
+const STARVED = Symbol('starved');       // a point needs stream bytes not yet received
+
+// ---------------------------------------------------------------------------------------
+// CRC-32 (ISO 3309), table driven.
+
+const CRC_TABLE = (() => {
+  const t = new Int32Array(256);
+  for (let n = 0; n < 256; n++) {
+    let c = n;
+    for (let k = 0; k < 8; k++) c = c & 1 ? 0xedb88320 ^ (c >>> 1) : c >>> 1;
+    t[n] = c;
+  }
+  return t;
+})();
+
+export function crc32(bytes, start = 0, end = bytes.length) {
+  let c = -1;
+  for (let i = start; i < end; i++) c = CRC_TABLE[(c ^ bytes[i]) & 0xff] ^ (c >>> 8);
+  return (c ^ -1) >>> 0;
+}
+
+function readU32(b, pos) {
+  return ((b[pos] << 24) | (b[pos + 1] << 16) | (b[pos + 2] << 8) | b[pos + 3]) >>> 0;
+}
+
+// ---------------------------------------------------------------------------------------
+// Header (sections 1-2).
+
+/** A cursor over the bytes received so far; running out throws NEED. */
+class Cursor {
+  constructor(bytes, length) { this.b = bytes; this.n = length; this.pos = 0; }
+
+  byte() {
+    if (this.pos >= this.n) throw NEED;
+    return this.b[this.pos++];
+  }
+
+  bytes(count) {
+    if (this.n - this.pos < count) throw NEED;
+    const out = this.b.slice(this.pos, this.pos + count);
+    this.pos += count;
+    return out;
+  }
+
+  varint(name) {  // LEB128, minimal, at most 5 bytes [varint]
+    let value = 0;
+    for (let i = 0; i < 5; i++) {
+      const byte = this.byte();
+      value += (byte & 0x7f) * 2 ** (7 * i);
+      if (!(byte & 0x80)) {
+        if (byte === 0 && i > 0) throw new TriFormatError('varint', `${name}: varint not minimal`);
+        return value;
+      }
+    }
+    throw new TriFormatError('varint', `${name}: varint longer than 5 bytes`);
+  }
+
+  f64() {
+    const raw = this.bytes(8);
+    return new DataView(raw.buffer, raw.byteOffset, 8).getFloat64(0, false);
+  }
+}
+
+function checkSignature(b, n) {
+  for (let i = 0; i < Math.min(n, 3); i++) {
+    if (b[i] !== SIGNATURE[i]) throw new TriFormatError('signature', 'not a .tri file (bad signature)');
+  }
+  if (n >= 4 && b[3] !== VERSION) {
+    let v3 = n >= V3_SIGNATURE.length;
+    for (let i = 3; v3 && i < V3_SIGNATURE.length; i++) v3 = b[i] === V3_SIGNATURE[i];
+    throw new TriFormatError('version', v3
+      ? 'a version-3 .tri file; this decoder reads version 4 (re-encode it with a current encoder)'
+      : `unsupported version byte ${b[3]} (this decoder reads version 4)`);
+  }
+}
+
+/**
+ * Parse the header from the first `n` bytes of `b`. Returns null when more bytes are
+ * needed; throws TriFormatError on a bad header. Allocates nothing in proportion to any
+ * header field: the level table and chunks are bounded by the bytes already received.
+ */
+function parseHeader(b, n, maxPixels) {
+  checkSignature(b, n);
+  const cur = new Cursor(b, n);
+  cur.pos = 4;
+  let h;
+  try {
+    h = { width: cur.varint('width'), height: cur.varint('height') };
+    const layout = cur.byte();
+    h.channels = (layout & 3) + 1;
+    h.sampleCode = (layout >> 2) & 7;
+    h.transform = (layout >> 5) & 1;
+    h.hasChunks = (layout >> 6) & 1;
+    h.bit7 = layout >> 7;
+    // the step/offset encoding depends on the sample type: an unknown one stops parsing
+    if (h.sampleCode > 4) throw new TriFormatError('header-range', `sample type ${h.sampleCode} (0-4 defined)`);
+    h.isFloat = h.sampleCode >= 3;
+    h.metric = cur.byte();
+    h.grid = cur.varint('grid');
+    if (h.isFloat) {
+      h.step = cur.f64();
+      h.offset = cur.f64();
+    } else {
+      h.step = cur.varint('step');
+      const z = cur.varint('offset');
+      h.offset = z % 2 === 0 ? z / 2 : -(z + 1) / 2;
+    }
+    const nLevels = cur.varint('n_levels');
+    if (nLevels > 255) throw new TriFormatError('header-range', `n_levels ${nLevels} (at most 255)`);
+    h.levelPoints = [];
+    for (let k = 0; k < nLevels; k++) h.levelPoints.push(cur.varint(`level_points[${k + 1}]`));
+    h.chunks = [];
+    if (h.hasChunks) {
+      const count = cur.varint('chunk count');
+      if (count < 1) throw new TriFormatError('chunk', 'has_chunks is set but the chunk count is 0');
+      for (let e = 0; e < count; e++) {
+        const type = String.fromCharCode(...cur.bytes(4));
+        if (!/^[A-Za-z]{4}$/.test(type)) {
+          throw new TriFormatError('chunk', `chunk type ${JSON.stringify(type)} is not four ASCII letters`);
+        }
+        const length = cur.varint(`chunk ${type} length`);
+        if (length > 2 ** 24) throw new TriFormatError('chunk', `chunk ${type} of ${length} bytes (at most 2^24)`);
+        h.chunks.push({ type, data: cur.bytes(length) });
+      }
+    }
+    h.streamLength = cur.varint('stream_length');
+    const crcPos = cur.pos;
+    const stored = readU32(cur.bytes(4), 0);
+    if (crc32(b, 0, crcPos) !== stored) {
+      throw new TriFormatError('header-crc', 'header CRC mismatch (the header is damaged)');
+    }
+    h.streamStart = cur.pos;
+  } catch (e) {
+    if (e === NEED) return null;
+    throw e;
+  }
+  checkHeader(h, maxPixels);
+  return h;
+}
+
+/** Ranges of the CRC-checked header fields (section 2). */
+function checkHeader(h, maxPixels) {
+  const range = (ok, what) => { if (!ok) throw new TriFormatError('header-range', what); };
+  range(h.width >= 1 && h.width <= MAX_SIDE, `width ${h.width} (1..${MAX_SIDE})`);
+  range(h.height >= 1 && h.height <= MAX_SIDE, `height ${h.height} (1..${MAX_SIDE})`);
+  range(!h.bit7, 'layout bit 7 is set');
+  range(!h.transform || (h.channels === 3 && !h.isFloat),
+    'the YCoCg-R transform needs 3 channels of an integer sample type');
+  range(h.metric <= 11, `metric ${h.metric} (0..11)`);
+  range(h.grid >= 1 && h.grid <= MAX_SIDE, `grid ${h.grid} (1..${MAX_SIDE})`);
+  range(h.isFloat || h.step >= 1, 'step 0');
+  range(h.streamLength <= 0xffffffff, `stream_length ${h.streamLength} (below 2^32)`);
+  for (let k = 0; k < h.levelPoints.length; k++) {
+    range(h.levelPoints[k] >= 1, `level ${k + 1} has 0 points`);
+  }
+  const critical = h.chunks.find((c) => c.type.charCodeAt(0) < 97);  // upper-case first letter
+  if (critical) throw new TriFormatError('chunk', `unknown critical chunk ${critical.type}`);
+
+  h.sampleType = SAMPLE_TYPES[h.sampleCode];
+  h.corners = cornerList(h.width, h.height);
+  h.gridW = Math.ceil(h.width / h.grid);
+  h.gridH = Math.ceil(h.height / h.grid);
+  h.cells = h.gridW * h.gridH;
+  h.nPoints = h.corners.length + h.levelPoints.reduce((a, b) => a + b, 0);
+  if (h.nPoints > h.width * h.height || h.nPoints > h.corners.length + h.cells) {
+    throw new TriFormatError('too-many-points', `${h.nPoints} points in a ${h.width}x${h.height} image with grid ${h.grid}`);
+  }
+  if (h.isFloat) {
+    const top = h.sampleCode === 3 ? F32_MAX : Number.MAX_VALUE;
+    const ok = Number.isFinite(h.step) && h.step > 0 && Number.isFinite(h.offset) &&
+      Math.abs(h.offset) + h.step * 2 ** 31 <= top;
+    if (!ok) throw new TriFormatError('value-overflow', `step ${h.step}, offset ${h.offset} overflow ${h.sampleType}`);
+  } else if (BigInt(Math.abs(h.offset)) + BigInt(h.step) * 2n ** 31n > 2n ** 62n) {
+    throw new TriFormatError('value-overflow', `step ${h.step}, offset ${h.offset}: samples exceed 2^62`);
+  }
+  if (h.width * h.height > maxPixels) {
+    throw new RangeError(`image of ${h.width}x${h.height} pixels exceeds the limit of ${maxPixels}`);
+  }
+  h.levels = h.levelPoints.length + 1;
+  h.levelEnds = [h.corners.length];  // points decoded at the end of each level
+  for (const n of h.levelPoints) h.levelEnds.push(h.levelEnds[h.levelEnds.length - 1] + n);
+}
+
+function cornerList(w, h) {
+  const out = [];
+  for (const [x, y] of [[0, 0], [w - 1, 0], [0, h - 1], [w - 1, h - 1]]) {
+    if (!out.some(([a, b]) => a === x && b === y)) out.push([x, y]);
+  }
+  return out;
+}
+
+// ---------------------------------------------------------------------------------------
+// Exact predicates (section 8).
+
+function orient(ax, ay, bx, by, cx, cy) {
+  return (bx - ax) * (cy - ay) - (by - ay) * (cx - ax);  // |terms| < 2^29: exact
+}
+
+/** Sign of the incircle determinant, exact. */
+function incircleSign(ax, ay, bx, by, cx, cy, dx, dy) {
+  const adx = ax - dx, ady = ay - dy, bdx = bx - dx, bdy = by - dy, cdx = cx - dx, cdy = cy - dy;
+  const al = adx * adx + ady * ady, bl = bdx * bdx + bdy * bdy, cl = cdx * cdx + cdy * cdy;
+  // Each factor below is exact (|coordinates| < 2^14: lifts < 2^29, inner terms < 2^44);
+  // only the three products and two sums round, each by at most 2^-53 relative.
+  const t1 = adx * (bdy * cl - cdy * bl);
+  const t2 = ady * (bdx * cl - cdx * bl);
+  const t3 = al * (bdx * cdy - cdx * bdy);
+  const det = t1 - t2 + t3;
+  const perm = Math.abs(t1) + Math.abs(t2) + Math.abs(t3);
+  if (perm <= 2 ** 53) return Math.sign(det);  // every term and partial sum exact
+  if (Math.abs(det) > perm * 2 ** -50) return Math.sign(det);  // error < 3 * 2^-53 * perm
+  stats.incircleBig++;
+  const B = BigInt;
+  const d = B(adx) * (B(bdy) * B(cl) - B(cdy) * B(bl)) - B(ady) * (B(bdx) * B(cl) - B(cdx) * B(bl)) +
+    B(al) * (B(bdx * cdy - cdx * bdy));
+  return d > 0n ? 1 : d < 0n ? -1 : 0;
+}
+
+function later(ax, ay, bx, by) {  // raster order: is a after b?
+  return ay > by || (ay === by && ax > bx);
+}
+
+/** Is d inside the circle of the positive triangle abc, ties by symbolic perturbation? */
+function inCircle(ax, ay, bx, by, cx, cy, dx, dy) {
+  const s = incircleSign(ax, ay, bx, by, cx, cy, dx, dy);
+  if (s !== 0) return s > 0;
+  let mx = ax, my = ay, m = 0;
+  if (later(bx, by, mx, my)) { mx = bx; my = by; m = 1; }
+  if (later(cx, cy, mx, my)) { mx = cx; my = cy; m = 2; }
+  if (later(dx, dy, mx, my)) m = 3;
+  if (m === 0) return orient(bx, by, cx, cy, dx, dy) > 0;
+  if (m === 1) return orient(cx, cy, ax, ay, dx, dy) > 0;
+  if (m === 2) return orient(ax, ay, bx, by, dx, dy) > 0;
+  return false;
+}
+
+/** floor(n / d) for integers, d > 0, |n| < 2^53. */
+function floorDiv(n, d) {
+  let q = Math.floor(n / d);
+  const r = n - q * d;
+  if (r < 0) q--; else if (r >= d) q++;
+  return q;
+}
+
+/**
+ * The plane value floor((2 (z0 w0 + z1 w1 + z2 w2) + D) / (2 D)) of section 9, as the
+ * quotient q and remainder r over den = 2D; returns q and leaves r in planeRem.
+ * `zmax` bounds |z|; the weights are those of a point in the closed triangle (w >= 0,
+ * sum D), so the numerator is below (2 zmax + 1) D.
+ */
+let planeRem = 0;
+function planeValue(z0, z1, z2, w0, w1, w2, D, zmax) {
+  const den = 2 * D;
+  if ((2 * zmax + 1) * D < 2 ** 53) {
+    const num = 2 * (z0 * w0 + z1 * w1 + z2 * w2) + D;
+    const q = floorDiv(num, den);
+    planeRem = num - q * den;
+    return q;
+  }
+  stats.planeBig++;
+  const B = BigInt;
+  const num = 2n * (B(z0) * B(w0) + B(z1) * B(w1) + B(z2) * B(w2)) + B(D);
+  const bd = B(den);
+  let q = num / bd;
+  let r = num - q * bd;
+  if (r < 0n) { q -= 1n; r += bd; }
+  planeRem = Number(r);
+  return Number(q);
+}
+
+// ---------------------------------------------------------------------------------------
+// Points: positions and coded values, growing as they are decoded (never sized from the
+// header, which may lie).
+
+class Points {
+  constructor(channels) {
+    this.C = channels;
+    this.n = 0;
+    this.x = new Int32Array(64);
+    this.y = new Int32Array(64);
+    this.v = new Int32Array(64 * channels);
+  }
+
+  push(x, y, vals) {
+    if (this.n === this.x.length) {
+      const grow = (a, k) => { const b = new Int32Array(a.length * 2); b.set(a); return b; };
+      this.x = grow(this.x); this.y = grow(this.y); this.v = grow(this.v);
+    }
+    const i = this.n++;
+    this.x[i] = x; this.y[i] = y;
+    for (let c = 0; c < this.C; c++) this.v[i * this.C + c] = vals[c];
+    return i;
+  }
+}
+
+// ---------------------------------------------------------------------------------------
+// Triangulation (section 8): incremental insertion with Lawson flips on half-edges.
+// Triangle t owns half-edges 3t, 3t+1, 3t+2; tri[e] is the start vertex of e, which runs
+// to tri[next(e)]; half[e] is the twin or -1 on the image border. orient > 0 throughout.
+
+const next3 = (e) => (e % 3 === 2 ? e - 2 : e + 1);
+const prev3 = (e) => (e % 3 === 0 ? e + 2 : e - 1);
+
+class Mesh {
+  constructor(pts, cap = 64) {
+    this.pts = pts;
+    this.tri = new Int32Array(3 * cap);
+    this.half = new Int32Array(3 * cap);
+    this.nTri = 0;
+    this.hint = 0;
+    this.stack = new Int32Array(64);
+  }
+
+  static ofCorners(pts) {  // corners 0..3 = (0,0), (w-1,0), (0,h-1), (w-1,h-1)
+    const m = new Mesh(pts);
+    m.nTri = 2;
+    m.set(0, 0, 1, 2, -1, 5, -1);
+    m.set(1, 1, 3, 2, -1, -1, 1);
+    m.stack[0] = 1;
+    m.legalize(1);  // the rectangle's corners are cocircular: the tie rule picks the diagonal
+    return m;
+  }
+
+  clone() {
+    const m = new Mesh(this.pts, 1);
+    m.tri = this.tri.slice();
+    m.half = this.half.slice();
+    m.nTri = this.nTri;
+    m.hint = this.hint;
+    return m;
+  }
+
+  link(e, f) {
+    this.half[e] = f;
+    if (f >= 0) this.half[f] = e;
+  }
+
+  set(t, a, b, c, ha, hb, hc) {
+    const tri = this.tri;
+    tri[3 * t] = a; tri[3 * t + 1] = b; tri[3 * t + 2] = c;
+    this.link(3 * t, ha); this.link(3 * t + 1, hb); this.link(3 * t + 2, hc);
+  }
+
+  reserve(extra) {
+    if (3 * (this.nTri + extra) <= this.tri.length) return;
+    const grow = (a) => { const b = new Int32Array(a.length * 2); b.set(a); return b; };
+    this.tri = grow(this.tri);
+    this.half = grow(this.half);
+  }
+
+  /** A triangle containing (x, y) (closed), walking from the hint. */
+  locate(x, y) {
+    const tri = this.tri, half = this.half, px = this.pts.x, py = this.pts.y;
+    let t = this.hint < this.nTri ? this.hint : 0;
+    let from = -1;  // the half-edge we entered through: never test it again
+    for (let steps = 0; steps < 4 * this.nTri + 16; steps++) {
+      let moved = false;
+      for (let i = 0; i < 3; i++) {
+        const e = 3 * t + i;
+        if (e === from) continue;
+        const a = tri[e], b = tri[next3(e)];
+        if (orient(px[a], py[a], px[b], py[b], x, y) < 0) {
+          const f = half[e];
+          if (f < 0) return -1;  // outside the image: cannot happen for grid points
+          from = f;
+          t = (f / 3) | 0;
+          moved = true;
+          break;
+        }
+      }
+      if (!moved) { this.hint = t; return t; }
+    }
+    // a visibility walk terminates in a Delaunay triangulation; a plain scan, just in case
+    for (t = 0; t < this.nTri; t++) {
+      let inside = true;
+      for (let i = 0; i < 3 && inside; i++) {
+        const a = tri[3 * t + i], b = tri[3 * t + (i + 1) % 3];
+        inside = orient(px[a], py[a], px[b], py[b], x, y) >= 0;
+      }
+      if (inside) { this.hint = t; return t; }
+    }
+    return -1;
+  }
+
+  /** Write the plane values at (x, y) into out; false if (x, y) is already a vertex. */
+  predict(x, y, out) {
+    const t = this.locate(x, y);
+    const tri = this.tri, px = this.pts.x, py = this.pts.y, pv = this.pts.v, C = this.pts.C;
+    const a = tri[3 * t], b = tri[3 * t + 1], c = tri[3 * t + 2];
+    for (const v of [a, b, c]) if (px[v] === x && py[v] === y) return false;
+    const D = orient(px[a], py[a], px[b], py[b], px[c], py[c]);
+    const w0 = orient(px[b], py[b], px[c], py[c], x, y);
+    const w1 = orient(px[c], py[c], px[a], py[a], x, y);
+    const w2 = D - w0 - w1;
+    for (let k = 0; k < C; k++) {
+      const z0 = pv[a * C + k], z1 = pv[b * C + k], z2 = pv[c * C + k];
+      const zmax = Math.max(Math.abs(z0), Math.abs(z1), Math.abs(z2));
+      out[k] = planeValue(z0, z1, z2, w0, w1, w2, D, zmax);
+    }
+    return true;
+  }
+
+  /** Insert point p (not a vertex yet, inside the rectangle). */
+  insert(p) {
+    const px = this.pts.x, py = this.pts.y;
+    const x = px[p], y = py[p];
+    const t = this.locate(x, y);
+    const tri = this.tri;
+    let onEdge = -1;
+    for (let i = 0; i < 3; i++) {
+      const a = tri[3 * t + i], b = tri[3 * t + (i + 1) % 3];
+      if (orient(px[a], py[a], px[b], py[b], x, y) === 0) onEdge = 3 * t + i;
+    }
+    this.reserve(3);
+    const half = this.half;
+    if (onEdge < 0) {
+      const a = tri[3 * t], b = tri[3 * t + 1], c = tri[3 * t + 2];
+      const hab = half[3 * t], hbc = half[3 * t + 1], hca = half[3 * t + 2];
+      const t1 = this.nTri, t2 = this.nTri + 1;
+      this.nTri += 2;
+      this.set(t, a, b, p, hab, 3 * t1 + 2, 3 * t2 + 1);
+      this.set(t1, b, c, p, hbc, 3 * t2 + 2, 3 * t + 1);
+      this.set(t2, c, a, p, hca, 3 * t + 2, 3 * t1 + 1);
+      this.push3(3 * t, 3 * t1, 3 * t2, -1);
+    } else {
+      const e = onEdge, f = half[e];
+      const a = tri[e], b = tri[next3(e)], c = tri[prev3(e)];
+      const hbc = half[next3(e)], hca = half[prev3(e)];
+      const t2 = this.nTri++;
+      if (f < 0) {
+        this.set(t, p, b, c, -1, hbc, 3 * t2 + 1);
+        this.set(t2, a, p, c, -1, 3 * t + 2, hca);
+        this.push3(3 * t + 1, 3 * t2 + 2, -1, -1);
+      } else {
+        const u = (f / 3) | 0;
+        const d = tri[prev3(f)];
+        const had = half[next3(f)], hdb = half[prev3(f)];
+        const u2 = this.nTri++;
+        this.set(t, p, b, c, 3 * u2, hbc, 3 * t2 + 1);
+        this.set(t2, a, p, c, 3 * u, 3 * t + 2, hca);
+        this.set(u, p, a, d, 3 * t2, had, 3 * u2 + 1);
+        this.set(u2, b, p, d, 3 * t, 3 * u + 2, hdb);
+        this.push3(3 * t + 1, 3 * t2 + 2, 3 * u + 1, 3 * u2 + 2);
+      }
+    }
+    this.hint = t;
+  }
+
+  push3(a, b, c, d) {
+    const s = this.stack;
+    let n = 0;
+    for (const e of [a, b, c, d]) if (e >= 0) s[n++] = e;
+    this.legalize(n);
+  }
+
+  /** Lawson flips from the stacked half-edges, each opposite the new point. */
+  legalize(n) {
+    const tri = this.tri, half = this.half, px = this.pts.x, py = this.pts.y;
+    while (n > 0) {
+      const e = this.stack[--n];
+      const f = half[e];
+      if (f < 0) continue;
+      const en = next3(e), ep = prev3(e), fn = next3(f), fp = prev3(f);
+      const a = tri[e], b = tri[en], p = tri[ep], d = tri[fp];
+      if (!inCircle(px[a], py[a], px[b], py[b], px[p], py[p], px[d], py[d])) continue;
+      // quad a, d, b, p: the diagonal a-b becomes p-d; t = (d, p, a), u = (p, d, b)
+      const hpa = half[ep], hbp = half[en], had = half[fn], hdb = half[fp];
+      tri[e] = d; tri[en] = p; tri[ep] = a;
+      tri[f] = p; tri[fn] = d; tri[fp] = b;
+      this.link(e, f); this.link(en, hpa); this.link(ep, had);
+      this.link(fn, hdb); this.link(fp, hbp);
+      if (n + 2 > this.stack.length) {
+        const s = new Int32Array(this.stack.length * 2); s.set(this.stack); this.stack = s;
+      }
+      this.stack[n++] = ep;
+      this.stack[n++] = fn;
+    }
+  }
+
+  triangles() {
+    return new Uint32Array(this.tri.buffer.slice(0, 12 * this.nTri));
+  }
+
+  /** Draw every triangle into `out` (coded values, row-major, channels interleaved). */
+  draw(out, W, H) {
+    const tri = this.tri, px = this.pts.x, py = this.pts.y, pv = this.pts.v, C = this.pts.C;
+    for (let t = 0; t < this.nTri; t++) {
+      const a = tri[3 * t], b = tri[3 * t + 1], c = tri[3 * t + 2];
+      drawTriangle(out, W, H, C, px[a], py[a], px[b], py[b], px[c], py[c], pv, a * C, b * C, c * C);
+    }
+  }
+}
+
+// Edge walk of one triangle edge u -> v across rows (section 9, ownership): for a
+// non-horizontal edge, the crossing x + rem / m of the current row and its per-row step.
+// The pixel test "o > 0, or o = 0 and the tie key is positive" becomes, per row:
+//   dy < 0 (inner side right of the crossing): lo = x if exact and x != W-1, else x+1
+//   dy > 0 (inner side left):                  hi = x-1 if exact and x != W-1, else x
+//   dy = 0: only its own row is in question: in if (dx > 0) == (not the last row).
+
+function drawTriangle(out, W, H, C, x0, y0, x1, y1, x2, y2, pv, i0, i1, i2) {
+  const ytop = Math.min(y0, y1, y2), ybot = Math.max(y0, y1, y2);
+  const D = orient(x0, y0, x1, y1, x2, y2);
+  const den = 2 * D;
+  // edges e0 = v0->v1, e1 = v1->v2, e2 = v2->v0: state [dy, x, rem, m, step, srem]
+  const E = EDGES;
+  setEdge(E, 0, x0, y0, x1, y1, ytop);
+  setEdge(E, 6, x1, y1, x2, y2, ytop);
+  setEdge(E, 12, x2, y2, x0, y0, ytop);
+  for (let c = 0; c < C; c++) {
+    const z0 = pv[i0 + c], z1 = pv[i1 + c], z2 = pv[i2 + c];
+    // per-pixel numerator step: 2 sum z_i dw_i/dx, |.| < 2^48
+    const a = 2 * (z0 * (y1 - y2) + z1 * (y2 - y0) + z2 * (y0 - y1));
+    const dq = floorDiv(a, den);
+    ZC[c * 6] = z0; ZC[c * 6 + 1] = z1; ZC[c * 6 + 2] = z2;
+    ZC[c * 6 + 3] = dq; ZC[c * 6 + 4] = a - dq * den;
+    ZC[c * 6 + 5] = Math.max(Math.abs(z0), Math.abs(z1), Math.abs(z2));
+  }
+  const lastRow = H - 1, lastCol = W - 1;
+  for (let y = ytop; y <= ybot; y++) {
+    let lo = 0, hi = lastCol;
+    for (let k = 0; k < 18; k += 6) {
+      const dy = E[k];
+      if (dy === 0) {
+        if (y === E[k + 2] && (E[k + 1] > 0) !== (y < lastRow)) { lo = 1; hi = 0; }
+        continue;
+      }
+      const x = E[k + 1];
+      const exact = E[k + 2] === 0 && x !== lastCol;
+      if (dy < 0) { const l = exact ? x : x + 1; if (l > lo) lo = l; }
+      else { const r = exact ? x - 1 : x; if (r < hi) hi = r; }
+      // one row down
+      let nx = x + E[k + 4], nr = E[k + 2] + E[k + 5];
+      if (nr >= E[k + 3]) { nx++; nr -= E[k + 3]; }
+      E[k + 1] = nx; E[k + 2] = nr;
+    }
+    if (lo > hi) continue;
+    const w0 = orient(x1, y1, x2, y2, lo, y), w1 = orient(x2, y2, x0, y0, lo, y);
+    const w2 = D - w0 - w1;
+    const rowBase = y * W * C;
+    for (let c = 0; c < C; c++) {
+      let q = planeValue(ZC[c * 6], ZC[c * 6 + 1], ZC[c * 6 + 2], w0, w1, w2, D, ZC[c * 6 + 5]);
+      let r = planeRem;
+      const dq = ZC[c * 6 + 3], dr = ZC[c * 6 + 4];
+      let i = rowBase + lo * C + c;
+      const end = rowBase + hi * C + c;
+      for (; i <= end; i += C) {
+        out[i] = q;
+        q += dq; r += dr;
+        if (r >= den) { q++; r -= den; }
+      }
+    }
+  }
+}
+
+const EDGES = new Float64Array(18);
+const ZC = new Float64Array(6 * 4);
+
+function setEdge(E, k, ux, uy, vx, vy, y) {
+  const dy = vy - uy, dx = vx - ux;
+  E[k] = dy;
+  if (dy === 0) { E[k + 1] = dx; E[k + 2] = uy; return; }
+  const m = Math.abs(dy), s = dy > 0 ? dx : -dx;
+  const num = s * (y - uy);
+  const q = floorDiv(num, m);
+  const step = floorDiv(s, m);
+  E[k + 1] = ux + q; E[k + 2] = num - q * m; E[k + 3] = m;
+  E[k + 4] = step; E[k + 5] = s - step * m;
+}
+
+// ---------------------------------------------------------------------------------------
+// One-row and one-column images: vertices sorted along the line, joined by segments.
+
+class Line {
+  constructor(pts, axis) {
+    this.pts = pts;
+    this.axis = axis;           // 0: positions are x (one row), 1: y (one column)
+    this.order = new Int32Array(16);  // point indices sorted by position
+    this.n = 0;
+  }
+
+  clone() {
+    const l = new Line(this.pts, this.axis);
+    l.order = this.order.slice();
+    l.n = this.n;
+    return l;
+  }
+
+  pos(i) { return this.axis ? this.pts.y[i] : this.pts.x[i]; }
+
+  /** First slot whose position is >= s. */
+  search(s) {
+    let lo = 0, hi = this.n;
+    while (lo < hi) {
+      const mid = (lo + hi) >> 1;
+      if (this.pos(this.order[mid]) < s) lo = mid + 1; else hi = mid;
+    }
+    return lo;
+  }
+
+  insert(p) {
+    const j = this.search(this.pos(p));
+    if (this.n === this.order.length) {
+      const o = new Int32Array(this.order.length * 2); o.set(this.order); this.order = o;
+    }
+    this.order.copyWithin(j + 1, j, this.n);
+    this.order[j] = p;
+    this.n++;
+  }
+
+  predict(x, y, out) {
+    const s = this.axis ? y : x;
+    const j = this.search(s);
+    const C = this.pts.C, pv = this.pts.v;
+    if (j < this.n && this.pos(this.order[j]) === s) return false;
+    // the corners are the ends, so 0 < j < n
+    const ia = this.order[j - 1], ib = this.order[j];
+    const a = this.pos(ia), b = this.pos(ib);
+    for (let c = 0; c < C; c++) out[c] = lineValue(pv[ia * C + c], pv[ib * C + c], a, b, s);
+    return true;
+  }
+
+  draw(out) {
+    const C = this.pts.C, pv = this.pts.v;
+    if (this.n === 1) {
+      for (let c = 0; c < C; c++) out[c] = pv[this.order[0] * C + c];
+      return;
+    }
+    for (let j = 0; j + 1 < this.n; j++) {
+      const ia = this.order[j], ib = this.order[j + 1];
+      const a = this.pos(ia), b = this.pos(ib);
+      for (let s = a; s <= b; s++) {
+        for (let c = 0; c < C; c++) out[s * C + c] = lineValue(pv[ia * C + c], pv[ib * C + c], a, b, s);
+      }
+    }
+  }
+
+  triangles() { return new Uint32Array(0); }
+}
+
+function lineValue(za, zb, a, b, s) {  // |numerator| < 2^47: exact
+  return floorDiv(2 * (za * (b - s) + zb * (s - a)) + (b - a), 2 * (b - a));
+}
+
+// ---------------------------------------------------------------------------------------
+// Sample values (section 5).
+
+function toSamples(h, coded, count) {
+  const C = h.channels;
+  const out = new ARRAYS[h.sampleCode](count * C);
+  const { step, offset } = h;
+  if (h.isFloat) {  // binary64 product, then sum: JS has no fused multiply-add
+    for (let i = 0; i < out.length; i++) out[i] = offset + step * coded[i];
+    return out;
+  }
+  const [lo, hi] = INT_RANGE[h.sampleCode];
+  const clip = (s) => (s < lo ? lo : s > hi ? hi : s);
+  // |offset| + step 2^31 <= 2^50: every sample and the transform's sums below 2^53
+  const small = Math.abs(offset) + step * 2 ** 31 <= 2 ** 50;
+  if (!small) stats.sampleBig += out.length;
+  if (!h.transform) {
+    if (small) {
+      if (step === 1 && offset === 0) for (let i = 0; i < out.length; i++) out[i] = clip(coded[i]);
+      else for (let i = 0; i < out.length; i++) out[i] = clip(offset + step * coded[i]);
+    } else {
+      const bs = BigInt(step), bo = BigInt(offset), blo = BigInt(lo), bhi = BigInt(hi);
+      for (let i = 0; i < out.length; i++) {
+        const s = bo + bs * BigInt(coded[i]);
+        out[i] = Number(s < blo ? blo : s > bhi ? bhi : s);
+      }
+    }
+    return out;
+  }
+  for (let i = 0; i < out.length; i += 3) {
+    if (small) {
+      const Y = offset + step * coded[i], Co = offset + step * coded[i + 1];
+      const Cg = offset + step * coded[i + 2];
+      const t = Y - Math.floor(Cg / 2), G = Cg + t, B = t - Math.floor(Co / 2);
+      out[i] = clip(B + Co); out[i + 1] = clip(G); out[i + 2] = clip(B);
+    } else {
+      const bs = BigInt(step), bo = BigInt(offset);
+      const Y = bo + bs * BigInt(coded[i]), Co = bo + bs * BigInt(coded[i + 1]);
+      const Cg = bo + bs * BigInt(coded[i + 2]);
+      const t = Y - (Cg >> 1n), G = Cg + t, B = t - (Co >> 1n);
+      const big = (s) => Number(s < BigInt(lo) ? BigInt(lo) : s > BigInt(hi) ? BigInt(hi) : s);
+      out[i] = big(B + Co); out[i + 1] = big(G); out[i + 2] = big(B);
+    }
+  }
+  return out;
+}
+
+// ---------------------------------------------------------------------------------------
+// The stream (sections 4 and 6): the range decoder and the level syntax, point by point.
+
+class StreamDecoder {
+  constructor(h) {
+    this.h = h;
+    const C = h.channels;
+    this.models = new Uint16Array((1 + C) * BANK).fill(2048);
+    this.pts = new Points(C);
+    this.bytes = null;   // the file's bytes received so far
+    this.base = h.streamStart;
+    this.avail = 0;      // A: stream bytes received
+    this.whole = false;  // every stream byte is here: bytes past T read as 0
+    this.code = 0; this.range = 0xffffffff; this.P = 0; this.started = false;
+    this.level = 0; this.gridIndex = -1;
+    this.log = new Int32Array(2 * 1024); this.nLog = 0;  // model changes of the current point
+    this.vals = new Float64Array(C); this.resid = new Float64Array(C);
+    this.mesh = null;    // levels complete so far
+    this.view = null;    // mesh plus the available points of the current level
+    this.done = false;
+  }
+
+  nextByte() {
+    const P = this.P;
+    if (P < this.avail) { this.P = P + 1; return this.bytes[this.base + P]; }
+    if (!this.whole) throw STARVED;
+    if (P >= this.h.streamLength + 4) {  // this byte would make P > T + 4
+      throw new TriFormatError('stream-length', `the stream ends before its last value (read ${P} of ${this.h.streamLength} bytes)`);
+    }
+    this.P = P + 1;
+    return 0;
+  }
+
+  bit(m) {
+    const models = this.models;
+    const p = models[m];
+    if (this.logging) { this.log[this.nLog++] = m; this.log[this.nLog++] = p; }
+    const bound = (this.range >>> 12) * p;
+    let b;
+    if (this.code < bound) {
+      this.range = bound;
+      models[m] = p + ((4096 - p) >> 5);
+      b = 0;
+    } else {
+      this.code -= bound;
+      this.range -= bound;
+      models[m] = p - (p >> 5);
+      b = 1;
+    }
+    while (this.range < 16777216) {
+      this.range *= 256;
+      this.code = ((this.code << 8) | this.nextByte()) >>> 0;
+    }
+    return b;
+  }
+
+  uint(bank) {
+    const base = bank * BANK;
+    let k = 0;
+    while (this.bit(base + k)) {
+      if (++k >= MAX_UNARY) throw new TriFormatError('value-range', 'an integer of 46 bits or more');
+    }
+    let v = 1;
+    const mant = base + 48 + (k * (k - 1)) / 2;
+    for (let j = k - 1; j >= 0; j--) v = 2 * v + this.bit(mant + j);
+    return v - 1;
+  }
+
+  /** Decode every point available among the `received` bytes of the file. */
+  advance(bytes, received, complete) {
+    const h = this.h;
+    this.bytes = bytes;
+    this.avail = Math.max(0, Math.min(received - this.base, h.streamLength));
+    this.whole = complete;
+    this.logging = !complete;
+    const before = this.pts.n;
+    while (this.pts.n < h.nPoints) {
+      const saved = [this.code, this.range, this.P, this.started];
+      this.nLog = 0;
+      try {
+        this.decodePoint();
+      } catch (e) {
+        if (e !== STARVED) throw e;
+        [this.code, this.range, this.P, this.started] = saved;
+        for (let i = this.nLog - 2; i >= 0; i -= 2) this.models[this.log[i]] = this.log[i + 1];
+        break;
+      }
+    }
+    if (this.pts.n === h.nPoints && !this.done) {
+      this.done = true;
+      const T = h.streamLength;
+      if (this.P < T || this.P > T + 4) {
+        throw new TriFormatError('stream-length', `the last value ends at byte ${this.P} of a ${T}-byte stream`);
+      }
+    }
+    return this.pts.n - before;
+  }
+
+  decodePoint() {
+    const h = this.h, C = h.channels, pts = this.pts, vals = this.vals;
+    if (!this.started) {
+      for (let i = 0; i < 5; i++) this.code = ((this.code << 8) | this.nextByte()) >>> 0;
+      this.started = true;
+    }
+    const n = pts.n;
+    let x, y, gridIndex = this.gridIndex;
+    if (n < h.corners.length) {
+      [x, y] = h.corners[n];
+      for (let c = 0; c < C; c++) vals[c] = unzigzag(this.uint(1 + c));
+    } else {
+      const gap = this.uint(0);
+      gridIndex += gap + 1;
+      if (gridIndex >= h.cells) {
+        throw new TriFormatError('position', `level ${this.level}: grid index ${gridIndex} beyond the ${h.cells} grid points`);
+      }
+      x = h.grid * (gridIndex % h.gridW);
+      y = h.grid * Math.floor(gridIndex / h.gridW);
+      for (let c = 0; c < C; c++) this.resid[c] = unzigzag(this.uint(1 + c));
+      // every bit of the point is decoded: from here on nothing can starve
+      if (!this.mesh.predict(x, y, vals)) {
+        throw new TriFormatError('position', `level ${this.level}: (${x}, ${y}) is already a vertex`);
+      }
+      for (let c = 0; c < C; c++) vals[c] += this.resid[c];
+    }
+    for (let c = 0; c < C; c++) {
+      if (!(Math.abs(vals[c]) < MAX_CODED)) {
+        throw new TriFormatError('value-range', `value ${vals[c]} at (${x}, ${y}) (|v| < 2^31)`);
+      }
+    }
+    pts.push(x, y, vals);
+    this.gridIndex = gridIndex;
+    if (pts.n === h.levelEnds[this.level]) this.endLevel();
+  }
+
+  endLevel() {
+    const h = this.h, end = this.pts.n;
+    if (this.level === 0) {
+      this.mesh = h.width >= 2 && h.height >= 2 ? Mesh.ofCorners(this.pts)
+        : new Line(this.pts, h.width === 1 ? 1 : 0);
+      if (!(this.mesh instanceof Mesh)) for (let i = 0; i < end; i++) this.mesh.insert(i);
+    } else {
+      const start = h.levelEnds[this.level - 1];
+      const m = this.view || this.mesh;
+      for (let i = this.view ? this.viewCount : start; i < end; i++) m.insert(i);
+      this.mesh = m;
+      this.view = null;
+    }
+    this.level++;
+    this.gridIndex = -1;
+  }
+
+  /** The mesh of every point decoded so far (inserting the current level's into a copy). */
+  current() {
+    if (this.level === 0) return null;
+    const start = this.h.levelEnds[this.level - 1];
+    if (this.pts.n === start) return this.mesh;
+    if (!this.view) { this.view = this.mesh.clone(); this.viewCount = start; }
+    for (; this.viewCount < this.pts.n; this.viewCount++) this.view.insert(this.viewCount);
+    return this.view;
+  }
+}
+
+function unzigzag(u) {
+  return u % 2 === 0 ? u / 2 : -(u + 1) / 2;
+}
+
+// ---------------------------------------------------------------------------------------
+// Public API.
+
+/**
+ * Streaming decoder: `push` the file's bytes as they arrive; each push returns the
+ * picture of every point available then, or null when nothing new can be drawn.
+ */
+export class TriDecoder {
+  constructor({ maxPixels = MAX_PIXELS } = {}) {
+    this.maxPixels = maxPixels;
+    this.buf = new Uint8Array(0);
+    this.n = 0;
+    this.header = null;
+    this.stream = null;
+    this.drawn = -1;       // points in the last picture
+    this.coded = null;
+    this.finished = false;
+  }
+
+  get complete() { return this.finished; }
+
+  _append(chunk) {
+    if (this.n + chunk.length > this.buf.length) {
+      const b = new Uint8Array(Math.max(2 * this.buf.length, this.n + chunk.length, 256));
+      b.set(this.buf.subarray(0, this.n));
+      this.buf = b;
+    }
+    this.buf.set(chunk, this.n);
+    this.n += chunk.length;
+  }
+
+  push(chunk) {
+    this._append(chunk instanceof Uint8Array ? chunk : new Uint8Array(chunk));
+    return this._update(true);
+  }
+
+  _update(draw) {
+    if (!this.header) {
+      this.header = parseHeader(this.buf, this.n, this.maxPixels);
+      if (!this.header) return null;
+      this.stream = new StreamDecoder(this.header);
+    }
+    const h = this.header, end = h.streamStart + h.streamLength + 4;
+    if (this.n > end) {
+      throw new TriFormatError('trailing-data', `${this.n - end} bytes after the stream CRC`);
+    }
+    const complete = this.n === end;
+    if (complete && !this.finished) {
+      const crc = readU32(this.buf, end - 4);
+      if (crc32(this.buf, h.streamStart, end - 4) !== crc) {
+        throw new TriFormatError('stream-crc', 'stream CRC mismatch (the vertex data is damaged)');
+      }
+    }
+    this.stream.advance(this.buf, this.n, complete);
+    this.finished = complete;
+    const n = this.stream.pts.n;
+    if (!draw || n < h.corners.length || n === this.drawn) return null;
+    this.drawn = n;
+    return this._picture(!complete);
+  }
+
+  _picture(truncated) {
+    const h = this.header, s = this.stream;
+    const count = h.width * h.height;
+    if (!this.coded) this.coded = new Int32Array(count * h.channels);
+    const mesh = s.current();
+    if (mesh instanceof Mesh) mesh.draw(this.coded, h.width, h.height);
+    else mesh.draw(this.coded);
+    return {
+      width: h.width, height: h.height, channels: h.channels, sampleType: h.sampleType,
+      levels: h.levels, levelsComplete: s.level, points: s.pts.n, nPoints: h.nPoints,
+      pixels: toSamples(h, this.coded, count), truncated, chunks: h.chunks,
+    };
+  }
+
+  _mesh() {
+    const h = this.header, s = this.stream, pts = s.pts;
+    const points = new Int32Array(2 * pts.n);
+    for (let i = 0; i < pts.n; i++) { points[2 * i] = pts.x[i]; points[2 * i + 1] = pts.y[i]; }
+    return {
+      width: h.width, height: h.height, channels: h.channels, sampleType: h.sampleType,
+      points, values: toSamples(h, pts.v, pts.n), coded: pts.v.slice(0, pts.n * h.channels),
+      triangles: s.current().triangles(), truncated: !this.finished,
+    };
+  }
+}
+
+function decoderFor(bytes, options) {
+  const data = bytes instanceof Uint8Array ? bytes : new Uint8Array(bytes);
+  const dec = new TriDecoder(options);
+  dec.buf = data;
+  dec.n = data.length;
+  dec._update(false);
+  if (!dec.header) throw new TriFormatError('truncated', 'the file ends inside its header');
+  if (dec.stream.pts.n < dec.header.corners.length) {
+    throw new TriFormatError('truncated', 'the file ends before its corners');
+  }
+  if (options && options.strict && !dec.finished) {
+    throw new TriFormatError('truncated', 'the file ends before its stream CRC');
+  }
+  return dec;
+}
+
+/**
+ * Decode a whole file (or a prefix of one: then `truncated` is true and the picture is
+ * that of the points the prefix holds). Options: maxPixels, strict (a prefix throws).
+ */
+export function decode(bytes, options = {}) {
+  const dec = decoderFor(bytes, options);
+  return dec._picture(!dec.finished);
+}
+
+/** The mesh of a file: points (x, y interleaved), values (samples), triangles. */
+export function decodeMesh(bytes, options = {}) {
+  return decoderFor(bytes, options)._mesh();
+}
+
+/** Pictures of a ReadableStream of a file's bytes, one each time more can be drawn. */
+export async function* decodeStream(stream, options = {}) {
+  const dec = new TriDecoder(options);
+  const reader = stream.getReader();
+  try {
+    for (;;) {
+      const { done, value } = await reader.read();
+      if (done) break;
+      const picture = dec.push(value);
+      if (picture) yield picture;
+    }
+  } finally {
+    reader.releaseLock();
+  }
+  if (!dec.header) throw new TriFormatError('truncated', 'the stream ends inside the header');
+  if (options.strict && !dec.complete) throw new TriFormatError('truncated', 'the stream ends before its CRC');
+}
