@@ -251,7 +251,7 @@ def georef_from_geotiff(path):
     if not tags:
         return None
     if "ModelTransformation" in tags:
-        m = [float(v) for v in tags["ModelTransformation"].reshape(-1)[:8]]
+        m = [float(v) for v in np.ravel(tags["ModelTransformation"])[:8]]
         transform = [m[0], m[1], m[3], m[4], m[5], m[7]]
     elif "ModelTiepoint" in tags and "ModelPixelScale" in tags:
         i, j, _, x0, y0, _ = (float(v) for v in tags["ModelTiepoint"][:6])
