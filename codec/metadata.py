@@ -30,7 +30,7 @@ MAX_ICC = 1 << 24
 into gigabytes (the biggest real profiles are a few megabytes)."""
 _ICC_ZLIB = 0
 _ICC_HEADER = 128  # an ICC profile starts with a 128-byte header...
-_ICC_MAGIC = (36, b"acsp")  # ...whose bytes 36-39 are the profile file signature
+_ICC_SIGNATURE = b"acsp"  # ...whose bytes 36-39 are the profile file signature
 
 MODEL_UNKNOWN, MODEL_PROJECTED, MODEL_GEOGRAPHIC, MODEL_GEOCENTRIC = 0, 1, 2, 3
 """Model types, numbered as GeoTIFF's GTModelTypeGeoKey."""
@@ -108,7 +108,7 @@ class Metadata:
 def icc_chunk(profile):
     """The ``iccp`` chunk of an ICC profile (bytes), deflated."""
     profile = bytes(profile)
-    if len(profile) < _ICC_HEADER or profile[36:40] != _ICC_MAGIC[1]:
+    if not _is_icc(profile):
         raise ValueError("not an ICC profile (no 'acsp' signature at byte 36)")
     if len(profile) > MAX_ICC:
         raise ValueError(f"ICC profile of {len(profile)} bytes exceeds {MAX_ICC}")
@@ -192,9 +192,13 @@ def _read_icc_profile(payload):
         raise ValueError(f"profile larger than {MAX_ICC} bytes")
     if not inflater.eof or inflater.unused_data:
         raise ValueError("deflate stream incomplete or followed by extra bytes")
-    if len(profile) < _ICC_HEADER or profile[36:40] != _ICC_MAGIC[1]:
+    if not _is_icc(profile):
         raise ValueError("not an ICC profile")
     return profile
+
+
+def _is_icc(profile):
+    return len(profile) >= _ICC_HEADER and profile[36:40] == _ICC_SIGNATURE
 
 
 def _read_orientation(payload):

@@ -52,8 +52,8 @@ def _read_header(fp):
     while True:
         try:
             return read_header(data)
-        except TriFormatError:
-            more = fp.read(len(data))
+        except TriFormatError as exc:
+            more = fp.read(len(data)) if exc.rule is None else b""  # None: cut short
             if not more:
                 raise
             data += more
