@@ -16,7 +16,6 @@ import importlib.metadata
 import json
 import math
 import os
-import platform
 import resource
 import shutil
 import subprocess
@@ -25,25 +24,21 @@ import tempfile
 import time
 from dataclasses import dataclass
 
-import matplotlib
+import bench_common as bc
+import matplotlib.cbook
+import matplotlib.pyplot as plt
+import numba
+import numpy as np
+import pydelatin
+import scipy.spatial
+import skimage.color
+import skimage.data
+import skimage.util
 
-matplotlib.use("Agg")
-import matplotlib.cbook  # noqa: E402
-import matplotlib.pyplot as plt  # noqa: E402
-import numba  # noqa: E402
-import numpy as np  # noqa: E402
-import pydelatin  # noqa: E402
-import scipy  # noqa: E402
-import scipy.spatial  # noqa: E402
-import skimage  # noqa: E402
-import skimage.color  # noqa: E402
-import skimage.data  # noqa: E402
-import skimage.util  # noqa: E402
-
-from codec.delaunay import triangulate  # noqa: E402
-from codec.metrics import METRICS  # noqa: E402
-from codec.raster import rasterize  # noqa: E402
-from codec.refine import refine  # noqa: E402
+from codec.delaunay import triangulate
+from codec.metrics import METRICS
+from codec.raster import rasterize
+from codec.refine import refine
 
 COMMAND = "python tools/bench_refine.py"
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -142,29 +137,6 @@ def rmse(sse, n_samples):
 
 # ---- measuring ----------------------------------------------------------------------
 
-def timed(fn):
-    """Wall time of one call of ``fn`` and its result."""
-    start = time.perf_counter()
-    result = fn()
-    return time.perf_counter() - start, result
-
-
-def best_of(fns, repeats):
-    """Best wall time of each of ``fns`` over ``repeats`` rounds, and their last results.
-
-    The functions take turns within each round, so a burst of load from other work on
-    this shared machine slows all of them rather than one, and their ratios stay fair.
-    """
-    best = [math.inf] * len(fns)
-    results = [None] * len(fns)
-    for _ in range(repeats):
-        for i, fn in enumerate(fns):
-            results[i] = None  # drop the previous result so it does not add to memory
-            seconds, results[i] = timed(fn)
-            best[i] = min(best[i], seconds)
-    return best, results
-
-
 def maxrss_mb():
     """High-water resident set size of this process in MB (Linux reports KiB)."""
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
@@ -208,8 +180,7 @@ def mesh_psnr(image, points, triangles, peak):
     h, w = image.shape
     values = np.rint(image[points[:, 1], points[:, 0]]).astype(np.int64)[:, None]
     drawn = rasterize(points, values, triangles, w, h)[:, :, 0]
-    sse = float(np.sum((drawn - image.astype(np.float64)) ** 2))
-    return psnr(sse, image.size, peak)
+    return bc.psnr(image, drawn, peak)
 
 
 def speed_case(name, density, repeats):
@@ -228,11 +199,11 @@ def speed_case(name, density, repeats):
     rss_peak = None
     for _ in range(repeats):  # taking turns, as in `best_of`
         res = tin = None  # drop the last round's results so they do not add to memory
-        seconds, res = timed(lambda: refine(image, "MAE", density=density))
+        seconds, res = bc.timed(lambda: refine(image, "MAE", density=density))
         t_ours = min(t_ours, seconds)
         rss_peak = rss_peak or maxrss_mb()  # first round, before pydelatin ever ran
         n = len(res.points)
-        seconds, tin = timed(lambda: run_delatin(image, n))
+        seconds, tin = bc.timed(lambda: run_delatin(image, n))
         t_hmm = min(t_hmm, seconds)
     points, triangles = delatin_mesh(*tin, image.shape[0])
     return dict(image=name, shape=list(image.shape), density=density, repeats=repeats,
@@ -258,8 +229,8 @@ def jit_cache_stats():
 def jit_probe():
     """Time this process's first and second ``refine`` calls; which kernels it compiled."""
     image = skimage.data.camera()[:128, :128]
-    first, _ = timed(lambda: refine(image, "AVSS", density=0.05))
-    second, _ = timed(lambda: refine(image, "AVSS", density=0.05))
+    first, _ = bc.timed(lambda: refine(image, "AVSS", density=0.05))
+    second, _ = bc.timed(lambda: refine(image, "AVSS", density=0.05))
     loaded, compiled = jit_cache_stats()
     return dict(first=first, second=second, loaded=loaded, compiled=compiled,
                 codec=os.path.dirname(sys.modules["codec"].__file__))
@@ -276,29 +247,10 @@ def run_worker(args, env=None):
 
 # ---- markdown -----------------------------------------------------------------------
 
-def md_table(header, rows):
-    """A markdown table from a header list and rows of already formatted cells."""
-    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
-    return "\n".join(lines)
-
-
 def machine_facts():
-    """CPU and library versions, as a markdown bullet list."""
-    model = platform.processor() or "unknown CPU"
-    try:
-        with open("/proc/cpuinfo") as f:
-            model = next(l.split(":", 1)[1].strip() for l in f if l.startswith("model name"))
-    except (OSError, StopIteration):
-        pass
-    usable = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else "?"
-    return "\n".join([
-        f"- CPU: {model}; {os.cpu_count()} logical CPUs ({usable} usable by this process)",
-        f"- Python {platform.python_version()} ({platform.system()} {platform.machine()}), "
-        f"numpy {np.__version__}, numba {numba.__version__}, scipy {scipy.__version__}, "
-        f"scikit-image {skimage.__version__}, matplotlib {matplotlib.__version__}, "
-        f"pydelatin {importlib.metadata.version('pydelatin')}",
-    ])
+    """The machine and library versions, pydelatin's included, as a markdown list."""
+    return (bc.machine_facts()
+            + f"\n- pydelatin {importlib.metadata.version('pydelatin')}")
 
 
 def emit(sections, title, body):
@@ -332,7 +284,7 @@ def bench_speed(plan):
             "read right after our first run and before pydelatin's first; 'added by refine' is that peak "
             "minus the high-water mark left by imports, image loading and JIT warm-up "
             "(which can include numba compiling, if the cache was stale).")
-    return md_table(header, rows) + "\n\n" + note
+    return bc.md_table(header, rows) + "\n\n" + note
 
 
 def bench_metric_times(plan):
@@ -340,12 +292,12 @@ def bench_metric_times(plan):
     image = load_image("camera")
     warm_jit()
     metrics = plan.timing_metrics
-    times, results = best_of([lambda m=m: refine(image, m, density=0.05) for m in metrics], 3)
+    times, results = bc.best_of([lambda m=m: refine(image, m, density=0.05) for m in metrics], 3)
     base = times[metrics.index("MAE")]
     rows = [[m, len(res.points), f"{t:.3f}", f"{t / base:.2f}",
              f"{psnr(res.sse, image.size, 255.0):.2f}"]
             for m, t, res in zip(metrics, times, results)]
-    return (md_table(["metric", "points", "time (s)", "time / MAE", "PSNR (dB)"], rows)
+    return (bc.md_table(["metric", "points", "time (s)", "time / MAE", "PSNR (dB)"], rows)
             + "\n\nCamera 512x512, 5% of the pixels, best of 3 rounds (the metrics take "
             "turns in each round), in this process.")
 
@@ -368,13 +320,13 @@ def bench_triangulation(plan):
     triangulate(xy[:100], side, side)  # JIT warm-up outside the timing
     corners = np.array([[0, 0], [side - 1, 0], [0, side - 1], [side - 1, side - 1]])
     all_xy = np.vstack([corners, xy]).astype(np.float64)
-    (t_ours, t_scipy), ((_, tris), tin) = best_of(
+    (t_ours, t_scipy), ((_, tris), tin) = bc.best_of(
         [lambda: triangulate(xy, side, side), lambda: scipy.spatial.Delaunay(all_xy)], 3)
     rows = [[f"{plan.n_random:,} + 4 corners", f"{side}x{side}", f"{t_ours:.3f}",
              f"{t_scipy:.3f}", f"{t_ours / t_scipy:.2f}", len(tris), len(tin.simplices)]]
     header = ["points", "grid", "ours (s)", "scipy (s)", "ours/scipy", "triangles ours",
               "triangles scipy"]
-    return (md_table(header, rows) + "\n\nBest of 3 rounds taking turns, from scratch. Ours: exact integer "
+    return (bc.md_table(header, rows) + "\n\nBest of 3 rounds taking turns, from scratch. Ours: exact integer "
             "predicates with symbolic tie-breaking (unique result for any insertion order), "
             "Hilbert-ordered incremental insertion; scipy: Qhull, floating point.")
 
@@ -402,7 +354,7 @@ def bench_jit(plan):
              r["compiled"], r["loaded"]] for i, r in enumerate(runs)]
     header = ["fresh process", "first refine (s)", "second refine (s)",
               "jitted functions compiled", "loaded from cache"]
-    return (md_table(header, rows) + "\n\n`refine(camera[:128, :128], 'AVSS', density=0.05)`"
+    return (bc.md_table(header, rows) + "\n\n`refine(camera[:128, :128], 'AVSS', density=0.05)`"
             f", using {where}. The counts are numba cache misses (compiled) and hits "
             "(loaded) of the codec's jitted functions in that process: compiling builds "
             "every kernel, while loading looks up only the entry points called from Python, "
@@ -455,7 +407,7 @@ def fig6_table(plan, images, results, target):
                           key=lambda m: len(results[name, m, target][0].points)))
     header = ["metric"] + [f"{n} {images[n].shape[1]}x{images[n].shape[0]}"
                            for n in plan.fig6_images]
-    return md_table(header, rows + [fewest])
+    return bc.md_table(header, rows + [fewest])
 
 
 def fig6_plot(plan, results, path):
@@ -556,7 +508,7 @@ def bench_pictures(plan, images, results, out_dir):
     """Write the metric grid and the AVSS figure; their markdown."""
     metrics_grid(plan, images["camera"], results, os.path.join(out_dir, "metrics-grid.png"))
     rows = avss_figure(os.path.join(out_dir, "avss-1pct.png"))
-    table = md_table(["image", "size", "points", "PSNR (dB)", "RMSE", "max abs error"], rows)
+    table = bc.md_table(["image", "size", "points", "PSNR (dB)", "RMSE", "max abs error"], rows)
     return ("Figs. 3-5: the meshes on camera at RMSE = 15 (the runs of the table above).\n\n"
             "![meshes per metric](metrics-grid.png)\n\n"
             "Fig. 7: AVSS with 1% of the pixels as points: mesh, reconstruction, error map. "
