@@ -249,9 +249,12 @@ def georef_from_geotiff(path):
     The CRS is taken from the EPSG code of the GeoKeys (projected or geographic); a
     user-defined CRS gives ``epsg=None`` (tifffile reads keys, it does not build WKT).
     """
-    tifffile = _tifffile()
-    with tifffile.TiffFile(path) as tif:
-        tags = tif.pages.first.geotiff_tags
+    with _tifffile().TiffFile(path) as tif:
+        return _georef_of(tif)
+
+
+def _georef_of(tif):
+    tags = tif.pages.first.geotiff_tags
     if not tags:
         return None
     if "ModelTransformation" in tags:
@@ -279,15 +282,16 @@ def georef_from_geotiff(path):
 
 
 def read_geotiff(path):
-    """``(array, chunks)`` of a GeoTIFF: its first image and its ``geor`` chunk (if any)."""
-    tifffile = _tifffile()
-    array = tifffile.imread(path, key=0)
-    georef = georef_from_geotiff(path)
+    """``(array, chunks)`` of a GeoTIFF (path or file object): its first image and its
+    ``geor`` chunk (if any)."""
+    with _tifffile().TiffFile(path) as tif:
+        array = tif.asarray(key=0)
+        georef = _georef_of(tif)
     return array, [georef_chunk(georef)] if georef is not None else []
 
 
 def write_geotiff(path, array, georef):
-    """Write ``array`` as a GeoTIFF with the transform and EPSG CRS of ``georef``.
+    """Write ``array`` to ``path`` (or a file object) as a GeoTIFF with the transform and EPSG CRS of ``georef``.
 
     Axis-aligned transforms are written as a tie point and pixel scale (what most readers
     expect), others as a ModelTransformation matrix. A WKT-only CRS, or an EPSG code

@@ -1,4 +1,5 @@
 """Metadata chunks: layouts, round trips through .tri files, GeoTIFF in and out."""
+import io
 import struct
 import zlib
 from pathlib import Path
@@ -101,9 +102,10 @@ def test_geotiff_in_and_out(tmp_path):
         assert tuple(src.transform)[:6] == UTM.transform
         assert src.crs.to_epsg() == 32614
         np.testing.assert_array_equal(src.read(1), DEM)
-    array, chunks = metadata.read_geotiff(path)
-    np.testing.assert_array_equal(array, DEM)
-    assert chunks == [georef_chunk(UTM)]
+    for source in (path, io.BytesIO(path.read_bytes())):
+        array, chunks = metadata.read_geotiff(source)
+        np.testing.assert_array_equal(array, DEM)
+        assert chunks == [georef_chunk(UTM)]
     # a rotated grid is written as a matrix, and a geographic CRS in its own key
     turned = Georef((0.001, 0.0002, -98.2, 0.0002, -0.001, 33.3), epsg=4326,
                     model=MODEL_GEOGRAPHIC)
