@@ -15,10 +15,14 @@
 // bounds, a float estimate decides when it is certain and BigInt when it is not; the
 // `stats` counters record how often).
 
-/** Bad input: `rule` names the broken rule of the spec, e.g. 'header-crc'. */
+/**
+ * Bad input: `rule` names the broken rule of the spec, e.g. 'header-crc'; it is null,
+ * as in the reference decoder, for a file that ends too soon to draw anything (or is
+ * truncated in strict mode) and for an image over the decoder's pixel limit.
+ */
 export class TriFormatError extends Error {
   constructor(rule, message) {
-    super(`[${rule}] ${message}`);
+    super(rule ? `[${rule}] ${message}` : message);
     this.name = 'TriFormatError';
     this.rule = rule;
   }
@@ -136,12 +140,13 @@ function parseHeader(b, n, maxPixels) {
     h.sampleCode = (layout >> 2) & 7;
     h.transform = (layout >> 5) & 1;
     h.hasChunks = (layout >> 6) & 1;
-    h.bit7 = layout >> 7;
-    // the step/offset encoding depends on the sample type: an unknown one stops parsing
-    if (h.sampleCode > 4) throw new TriFormatError('header-range', `sample type ${h.sampleCode} (0-4 defined)`);
-    h.isFloat = h.sampleCode >= 3;
     h.metric = cur.byte();
     h.grid = cur.varint('grid');
+    // the step/offset encoding depends on the sample type: an unknown one stops parsing
+    if (layout & 0x80 || h.sampleCode > 4) {
+      throw new TriFormatError('header-range', `layout byte 0x${layout.toString(16)}: bit 7 set or sample type ${h.sampleCode} unknown`);
+    }
+    h.isFloat = h.sampleCode >= 3;
     if (h.isFloat) {
       h.step = cur.f64();
       h.offset = cur.f64();
@@ -160,9 +165,6 @@ function parseHeader(b, n, maxPixels) {
       if (count < 1) throw new TriFormatError('chunk', 'has_chunks is set but the chunk count is 0');
       for (let e = 0; e < count; e++) {
         const type = String.fromCharCode(...cur.bytes(4));
-        if (!/^[A-Za-z]{4}$/.test(type)) {
-          throw new TriFormatError('chunk', `chunk type ${JSON.stringify(type)} is not four ASCII letters`);
-        }
         const length = cur.varint(`chunk ${type} length`);
         if (length > 2 ** 24) throw new TriFormatError('chunk', `chunk ${type} of ${length} bytes (at most 2^24)`);
         h.chunks.push({ type, data: cur.bytes(length) });
@@ -183,25 +185,27 @@ function parseHeader(b, n, maxPixels) {
   return h;
 }
 
-/** Ranges of the CRC-checked header fields (section 2). */
+/** Ranges of the CRC-checked header fields (section 2), in the reference's order. */
 function checkHeader(h, maxPixels) {
   const range = (ok, what) => { if (!ok) throw new TriFormatError('header-range', what); };
-  range(h.width >= 1 && h.width <= MAX_SIDE, `width ${h.width} (1..${MAX_SIDE})`);
-  range(h.height >= 1 && h.height <= MAX_SIDE, `height ${h.height} (1..${MAX_SIDE})`);
-  range(!h.bit7, 'layout bit 7 is set');
+  range(h.width >= 1 && h.width <= MAX_SIDE && h.height >= 1 && h.height <= MAX_SIDE,
+    `image size ${h.width}x${h.height} (sides 1..${MAX_SIDE})`);
   range(!h.transform || (h.channels === 3 && !h.isFloat),
     'the YCoCg-R transform needs 3 channels of an integer sample type');
   range(h.metric <= 11, `metric ${h.metric} (0..11)`);
   range(h.grid >= 1 && h.grid <= MAX_SIDE, `grid ${h.grid} (1..${MAX_SIDE})`);
   range(h.isFloat || h.step >= 1, 'step 0');
-  range(h.streamLength <= 0xffffffff, `stream_length ${h.streamLength} (below 2^32)`);
+  if (h.isFloat) {
+    const top = h.sampleCode === 3 ? F32_MAX : Number.MAX_VALUE;
+    const ok = Number.isFinite(h.step) && h.step > 0 && Number.isFinite(h.offset) &&
+      Math.abs(h.offset) + h.step * 2 ** 31 <= top;
+    if (!ok) throw new TriFormatError('value-overflow', `step ${h.step}, offset ${h.offset} overflow ${SAMPLE_TYPES[h.sampleCode]}`);
+  } else if (BigInt(Math.abs(h.offset)) + BigInt(h.step) * 2n ** 31n > 2n ** 62n) {
+    throw new TriFormatError('value-overflow', `step ${h.step}, offset ${h.offset}: samples exceed 2^62`);
+  }
   for (let k = 0; k < h.levelPoints.length; k++) {
     range(h.levelPoints[k] >= 1, `level ${k + 1} has 0 points`);
   }
-  const critical = h.chunks.find((c) => c.type.charCodeAt(0) < 97);  // upper-case first letter
-  if (critical) throw new TriFormatError('chunk', `unknown critical chunk ${critical.type}`);
-
-  h.sampleType = SAMPLE_TYPES[h.sampleCode];
   h.corners = cornerList(h.width, h.height);
   h.gridW = Math.ceil(h.width / h.grid);
   h.gridH = Math.ceil(h.height / h.grid);
@@ -210,17 +214,18 @@ function checkHeader(h, maxPixels) {
   if (h.nPoints > h.width * h.height || h.nPoints > h.corners.length + h.cells) {
     throw new TriFormatError('too-many-points', `${h.nPoints} points in a ${h.width}x${h.height} image with grid ${h.grid}`);
   }
-  if (h.isFloat) {
-    const top = h.sampleCode === 3 ? F32_MAX : Number.MAX_VALUE;
-    const ok = Number.isFinite(h.step) && h.step > 0 && Number.isFinite(h.offset) &&
-      Math.abs(h.offset) + h.step * 2 ** 31 <= top;
-    if (!ok) throw new TriFormatError('value-overflow', `step ${h.step}, offset ${h.offset} overflow ${h.sampleType}`);
-  } else if (BigInt(Math.abs(h.offset)) + BigInt(h.step) * 2n ** 31n > 2n ** 62n) {
-    throw new TriFormatError('value-overflow', `step ${h.step}, offset ${h.offset}: samples exceed 2^62`);
+  for (const { type } of h.chunks) {
+    if (!/^[A-Za-z]{4}$/.test(type)) {
+      throw new TriFormatError('chunk', `chunk type ${JSON.stringify(type)} is not four ASCII letters`);
+    }
+    if (type.charCodeAt(0) < 97) throw new TriFormatError('chunk', `unknown critical chunk ${type}`);
   }
+  // not a rule of the file: the reference does not check it (see the report)
+  range(h.streamLength <= 0xffffffff, `stream_length ${h.streamLength} (below 2^32)`);
   if (h.width * h.height > maxPixels) {
-    throw new RangeError(`image of ${h.width}x${h.height} pixels exceeds the limit of ${maxPixels}`);
+    throw new TriFormatError(null, `image of ${h.width}x${h.height} pixels exceeds the decoder's limit of ${maxPixels} (option maxPixels)`);
   }
+  h.sampleType = SAMPLE_TYPES[h.sampleCode];
   h.levels = h.levelPoints.length + 1;
   h.levelEnds = [h.corners.length];  // points decoded at the end of each level
   for (const n of h.levelPoints) h.levelEnds.push(h.levelEnds[h.levelEnds.length - 1] + n);
@@ -822,7 +827,7 @@ class StreamDecoder {
         break;
       }
     }
-    if (this.pts.n === h.nPoints && !this.done) {
+    if (this.pts.n === h.nPoints && complete && !this.done) {
       this.done = true;
       const T = h.streamLength;
       if (this.P < T || this.P > T + 4) {
@@ -993,12 +998,12 @@ function decoderFor(bytes, options) {
   dec.buf = data;
   dec.n = data.length;
   dec._update(false);
-  if (!dec.header) throw new TriFormatError('truncated', 'the file ends inside its header');
+  if (!dec.header) throw new TriFormatError(null, 'the file ends inside its header');
   if (dec.stream.pts.n < dec.header.corners.length) {
-    throw new TriFormatError('truncated', 'the file ends before its corners');
+    throw new TriFormatError(null, 'the file ends before its corners');
   }
   if (options && options.strict && !dec.finished) {
-    throw new TriFormatError('truncated', 'the file ends before its stream CRC');
+    throw new TriFormatError(null, 'the file ends before its stream CRC');
   }
   return dec;
 }
@@ -1031,6 +1036,6 @@ export async function* decodeStream(stream, options = {}) {
   } finally {
     reader.releaseLock();
   }
-  if (!dec.header) throw new TriFormatError('truncated', 'the stream ends inside the header');
-  if (options.strict && !dec.complete) throw new TriFormatError('truncated', 'the stream ends before its CRC');
+  if (!dec.header) throw new TriFormatError(null, 'the stream ends inside the header');
+  if (options.strict && !dec.complete) throw new TriFormatError(null, 'the stream ends before its CRC');
 }

@@ -138,7 +138,7 @@ test('prefixes: each decodes the points it holds, pushes agree with decode', () 
     const pic = dec.push(bytes.slice(k - 1, k));
     let ref = null;
     try { ref = decode(bytes.slice(0, k)); } catch (e) {
-      assert.ok(e instanceof TriFormatError && e.rule === 'truncated', `prefix ${k}: ${e}`);
+      assert.ok(e instanceof TriFormatError && e.rule === null, `prefix ${k}: ${e}`);
       assert.equal(pic, null);
       continue;
     }
@@ -202,6 +202,7 @@ test('sample types and YCoCg-R', () => {
 
 test('the image size limit comes before any allocation', () => {
   const bytes = writeTri({ width: 16384, height: 16384, levels: [] });
-  assert.throws(() => decode(bytes), RangeError);
-  assert.throws(() => decode(writeTri({ ...base, levels: [] }), { maxPixels: 100 }), RangeError);
+  const limit = (e) => e instanceof TriFormatError && e.rule === null && /limit/.test(e.message);
+  assert.throws(() => decode(bytes), limit);
+  assert.throws(() => decode(writeTri({ ...base, levels: [] }), { maxPixels: 100 }), limit);
 });

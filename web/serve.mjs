@@ -1,0 +1,94 @@
+#!/usr/bin/env node
+// A static file server for web/ on 127.0.0.1 that can send slowly.
+//
+//   node web/serve.mjs [--port 8000] [--rate 8000] [--root web]
+//
+// --rate B sends every file at about B bytes a second (in pieces of B/20 bytes), so that
+// progressive formats can be watched arriving; `?rate=B` on a URL overrides it for one
+// request (0: at once). The tests import startServer and stop a response at chosen byte
+// counts (`plan`).
+import http from 'node:http';
+import { readFile } from 'node:fs/promises';
+import path from 'node:path';
+import { fileURLToPath } from 'node:url';
+
+const TYPES = {
+  '.html': 'text/html; charset=utf-8', '.js': 'text/javascript', '.mjs': 'text/javascript',
+  '.css': 'text/css', '.json': 'application/json', '.tri': 'application/octet-stream',
+  '.jpg': 'image/jpeg', '.png': 'image/png', '.webp': 'image/webp', '.svg': 'image/svg+xml',
+};
+
+const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
+
+/**
+ * Start serving `root`. `plan(urlPath)` may return {stops: [k1, k2, ...], wait(k)}: the
+ * response then sends its first k1 bytes, awaits wait(k1), sends up to k2, and so on.
+ * Resolves to {url, close()}.
+ */
+export function startServer({ root, port = 0, rate = 0, plan = null } = {}) {
+  const base = path.resolve(root);
+  const server = http.createServer({ noDelay: true }, async (req, res) => {
+    try {
+      const url = new URL(req.url, 'http://localhost');
+      let rel = decodeURIComponent(url.pathname);
+      if (rel.endsWith('/')) rel += 'index.html';
+      const file = path.resolve(base, '.' + rel);
+      if (file !== base && !file.startsWith(base + path.sep)) {
+        res.writeHead(403).end();
+        return;
+      }
+      let body;
+      try {
+        body = await readFile(file);
+      } catch {
+        res.writeHead(404, { 'content-type': 'text/plain' }).end(`${rel}: not found\n`);
+        return;
+      }
+      res.writeHead(200, {
+        'content-type': TYPES[path.extname(file)] || 'application/octet-stream',
+        'content-length': body.length,
+        'cache-control': 'no-store',
+      });
+      const bytesPerSecond = url.searchParams.has('rate') ? Number(url.searchParams.get('rate')) : rate;
+      const steps = plan ? plan(rel) : null;
+      let sent = 0;
+      const send = async (end) => {
+        const piece = bytesPerSecond > 0 ? Math.max(1, Math.round(bytesPerSecond / 20)) : end - sent;
+        while (sent < end) {
+          const n = Math.min(piece, end - sent);
+          if (!res.write(body.subarray(sent, sent + n))) await new Promise((r) => res.once('drain', r));
+          sent += n;
+          if (bytesPerSecond > 0 && sent < body.length) await sleep((1000 * n) / bytesPerSecond);
+        }
+      };
+      for (const stop of steps ? steps.stops : []) {
+        await send(Math.min(stop, body.length));
+        await steps.wait(stop);
+      }
+      await send(body.length);
+      res.end();
+    } catch (error) {
+      res.destroy(error);
+    }
+  });
+  return new Promise((resolve, reject) => {
+    server.once('error', reject);
+    server.listen(port, '127.0.0.1', () => {
+      const { port: p } = server.address();
+      resolve({ url: `http://127.0.0.1:${p}`, close: () => new Promise((r) => server.close(r)) });
+    });
+  });
+}
+
+if (process.argv[1] && path.resolve(process.argv[1]) === fileURLToPath(import.meta.url)) {
+  const args = process.argv.slice(2);
+  const opt = (name, fallback) => {
+    const i = args.indexOf(`--${name}`);
+    return i >= 0 ? args[i + 1] : fallback;
+  };
+  const here = path.dirname(fileURLToPath(import.meta.url));
+  const { url } = await startServer({
+    root: opt('root', here), port: Number(opt('port', 8000)), rate: Number(opt('rate', 0)),
+  });
+  console.log(`serving ${opt('root', here)} at ${url}/ (rate ${opt('rate', 0) || 'unlimited'} B/s); demo: ${url}/demo.html`);
+}
