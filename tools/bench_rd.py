@@ -53,7 +53,7 @@ class Settings:
 
 def settings(quick):
     if quick:
-        return Settings(True, ("camera",), np.geomspace(0.0007, 0.04, 5),
+        return Settings(True, ("camera",), np.geomspace(0.0008, 0.02, 4),
                         QUICK_SWEEPS, bc.DownscalePeer.QUICK_FACTORS, ("camera",))
     return Settings(False, ("camera", "astronaut", "coffee", "moon", "jacksboro",
                             "astronaut-gray", "coffee-gray"),
