@@ -375,17 +375,23 @@ class Refiner:
         channels = self.image.shape[2]
         n_tri = 2 * capacity
         return State(
-            self.image, self.curv, np.zeros((capacity, channels), np.int64),
-            np.full(n_tri, -1, np.int64), np.zeros(n_tri), np.zeros(n_tri), np.zeros(n_tri),
-            np.zeros(n_tri, np.int32), np.full(n_tri, -1, np.int32),
-            np.zeros(n_tri, np.int32), np.full(n_tri, -1, np.int32),
-            np.zeros(n_tri, np.int64), np.zeros(n_tri, np.bool_), np.zeros(n_tri, np.int64),
-            np.zeros(1), np.zeros(2, np.int64), np.zeros((3, channels), np.int64),
-            np.zeros((3, 2), np.int64),
-            np.zeros(channels, np.int64), np.zeros(channels, np.int64),
-            np.zeros(channels, np.int64), np.zeros(channels, np.int64),
-            np.zeros(metrics.SUM + channels), np.zeros((3, channels), np.int64),
-            np.array([self.grid], np.int64))
+            image=self.image, curv=self.curv,
+            values=np.zeros((capacity, channels), np.int64),
+            # per triangle: its scan, and its place in the two heaps
+            cand=np.full(n_tri, -1, np.int64), score=np.zeros(n_tri),
+            maxabs=np.zeros(n_tri), sse=np.zeros(n_tri),
+            heap=np.zeros(n_tri, np.int32), heap_pos=np.full(n_tri, -1, np.int32),
+            eheap=np.zeros(n_tri, np.int32), eheap_pos=np.full(n_tri, -1, np.int32),
+            # the triangles an insertion changed, and the flips' scratch
+            dirty=np.zeros(n_tri, np.int64), is_dirty=np.zeros(n_tri, np.bool_),
+            stack=np.zeros(n_tri, np.int64),
+            totals=np.zeros(1), sizes=np.zeros(2, np.int64),
+            # one triangle's scan: vertex values and positions, planes, statistics
+            z=np.zeros((3, channels), np.int64), skip=np.zeros((3, 2), np.int64),
+            q=np.zeros(channels, np.int64), r=np.zeros(channels, np.int64),
+            dq=np.zeros(channels, np.int64), dr=np.zeros(channels, np.int64),
+            stats=np.zeros(metrics.SUM + channels), coefs=np.zeros((3, channels), np.int64),
+            grid=np.array([self.grid], np.int64))
 
     def _grow(self, capacity):
         old, mesh = self.state, self.mesh

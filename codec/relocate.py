@@ -19,11 +19,12 @@ Measured at equal point counts (camera, astronaut and coffee at 0.4-2 % of the p
 progressive prefixes somewhat worse (-0.2..-1.3 dB at the level before last).
 """
 import operator
+from collections import namedtuple
 
 import numpy as np
 
 from . import delaunay, fit
-from ._jit import jit
+from ._jit import jit, jit_inline, jit_noalloc
 from .delaunay import init_rectangle, insert, insert_all, locate, orient2d
 from .raster import walk_next, walk_span, walk_start
 
@@ -48,7 +49,7 @@ def _incidence(tri, m, n, start, items):
         fill[v] += 1
 
 
-@jit
+@jit_noalloc
 def _tri_moments(x0, y0, x1, y1, x2, y2, sums, width, height, mom, g, ff):
     """Pixel sums of triangle ``(x0..y2)``: mom = [l0l0,l0l1,l0l2,l1l1,l1l2,l2l2],
     g[i, ch] = sum l_i f, ff[ch] = sum f^2 (owned pixels only).
@@ -112,7 +113,7 @@ def _row_sums(img):
     return sums
 
 
-@jit
+@jit_noalloc
 def _cached(tris, k, ctris, moved, lookup, gen):
     """Index of triangle ``tris[k]`` among the region's triangles ``ctris`` (same cyclic
     order), or -1.
@@ -137,44 +138,137 @@ def _cached(tris, k, ctris, moved, lookup, gen):
     return -1
 
 
-@jit
-def _region_fit(tris, ntri, px, py, vals, slot, nfree, sums, A, B, X, mom, g, ff,
-                store, ctris, lookup, gen, moved, cmom, cg, cff):
-    """Least squares over the pixels of triangles ``tris[:ntri]`` (global indices) with
-    the vertices of ``slot >= 0`` free, the others at ``vals``. Fills ``X`` (nfree, ch)
-    with the optimum and returns its squared error (inf if singular).
+Sweep = namedtuple("Sweep", "px py vals sums occ grid offsets mesh stack start items stamp level "
+                             "rstamp rindex slot stale ring ring4 region cand lmap lmesh bmesh "
+                             "lstack no_dirty no_flags A B X Xbest blk idx mom g ff cmom cg cff")
+"""What one sweep works on (built by `_new_sweep`).
 
-    ``store``: keep each triangle's pixel sums in row k of ``cmom, cg, cff``; otherwise
-    reuse those of the triangles ``ctris`` of such a call that are unchanged and do not
-    have the vertex ``moved`` (found with `_cached`)."""
-    height, width, channels = sums.shape[1], sums.shape[2] - 1, sums.shape[3]
+The points ``px, py``, their values ``vals``, the pixel owners ``occ`` and the row sums
+``sums`` are the relocation's state; the rest is scratch: the sweep's triangulation
+``mesh`` with each vertex's triangles ``start, items`` (CSR), the visited vertex's rings
+(``ring``, with ``stamp``/``level`` per vertex) and region (``region``, ``rstamp``/
+``rindex`` per triangle, ``slot`` the free-vertex index of a vertex or -1), a candidate's
+triangles ``cand`` of the local meshes ``bmesh`` (the 3-ring without the vertex) and
+``lmesh`` (with the candidate; ``lmap``: local to global index), the normal equations
+``A, B``, the solution ``X`` and best one ``Xbest``, one triangle's block ``blk`` of them and
+its vertices ``idx``, its pixel sums ``mom, g,
+ff`` and the region's ``cmom, cg, cff``.
+"""
+
+
+def _new_sweep(px, py, vals, sums, occ, grid, offsets):
+    n, channels = len(px), sums.shape[3]
+    mesh = delaunay.empty_mesh(n)
+    lmesh = delaunay.empty_mesh(MAX_LOCAL + 8)
+    return Sweep(
+        px=px, py=py, vals=vals, sums=sums, occ=occ, grid=grid, offsets=offsets,
+        mesh=mesh, stack=delaunay.flip_stack(mesh),
+        start=np.zeros(n + 1, np.int64), items=np.empty(3 * len(mesh.tri), np.int64),
+        stamp=np.zeros(n, np.int64), level=np.zeros(n, np.int64),
+        rstamp=np.zeros(2 * n, np.int64), rindex=np.zeros(2 * n, np.int64),
+        slot=np.full(n, -1, np.int64), stale=np.zeros(n, np.bool_),
+        ring=np.empty(MAX_LOCAL, np.int64), ring4=np.empty(4 * MAX_LOCAL, np.int64),
+        region=np.empty((MAX_REGION, 3), np.int64), cand=np.empty((MAX_REGION, 3), np.int64),
+        lmap=np.empty(MAX_LOCAL + 8, np.int64),
+        lmesh=lmesh, bmesh=delaunay.empty_mesh(MAX_LOCAL + 8),
+        lstack=delaunay.flip_stack(lmesh), no_dirty=np.empty(0, np.int64),
+        no_flags=np.empty(0, np.bool_),
+        A=np.empty((MAX_FREE, MAX_FREE)), B=np.empty((MAX_FREE, channels)),
+        X=np.empty((MAX_FREE, channels)), Xbest=np.empty((MAX_FREE, channels)),
+        blk=np.empty((3, 3)), idx=np.empty(3, np.int64),
+        mom=np.empty(6), g=np.empty((3, channels)), ff=np.empty(channels),
+        cmom=np.empty((MAX_REGION, 6)), cg=np.empty((MAX_REGION, 3, channels)),
+        cff=np.empty((MAX_REGION, channels)))
+
+
+@jit_inline
+def _triangle_sums(sw, tris, k, store, moved, gen):
+    """Pixel sums of triangle ``tris[k]`` into ``sw.mom, g, ff``, in the vertex order of
+    ``tris[k]``, or of ``sw.region[j]`` for the returned ``j >= 0``.
+
+    ``store``: keep them in row k of ``sw.cmom, cg, cff``; otherwise reuse those of the
+    region's triangle it equals (maybe rotated), if unchanged (`_cached`)."""
+    channels = sw.sums.shape[3]
+    mom, g, ff = sw.mom, sw.g, sw.ff
+    lookup = (sw.start, sw.items, sw.rstamp, sw.rindex)
+    j = -1 if store else _cached(tris, k, sw.region, moved, lookup, gen)
+    if j >= 0:
+        for i in range(6):
+            mom[i] = sw.cmom[j, i]
+        for ch in range(channels):
+            ff[ch] = sw.cff[j, ch]
+            for i in range(3):
+                g[i, ch] = sw.cg[j, i, ch]
+        return j
+    px, py = sw.px, sw.py
+    a, b, c = tris[k, 0], tris[k, 1], tris[k, 2]
+    height, width = sw.sums.shape[1], sw.sums.shape[2] - 1
+    _tri_moments(px[a], py[a], px[b], py[b], px[c], py[c], sw.sums, width, height, mom, g, ff)
+    if store:
+        for i in range(6):
+            sw.cmom[k, i] = mom[i]
+        for ch in range(channels):
+            sw.cff[k, ch] = ff[ch]
+            for i in range(3):
+                sw.cg[k, i, ch] = g[i, ch]
+    return -1
+
+
+@jit_noalloc
+def _solve(A, B, X, nfree, err):
+    """Solve ``A X = B`` (Cholesky, in place in A's lower half); returns ``err - B . X``,
+    or inf if singular.
+
+    The tiny ridge keeps vertices that own no pixel solvable."""
+    tr = 0.0
+    for i in range(nfree):
+        tr += A[i, i]
+    ridge = 1e-12 * tr + 1e-12
+    for i in range(nfree):
+        for j in range(i + 1):
+            s = A[i, j] + (ridge if i == j else 0.0)
+            for k in range(j):
+                s -= A[i, k] * A[j, k]
+            if i == j:
+                if s <= 0.0:
+                    return np.inf
+                A[i, i] = np.sqrt(s)
+            else:
+                A[i, j] = s / A[j, j]
+    for ch in range(B.shape[1]):
+        for i in range(nfree):
+            s = B[i, ch]
+            for k in range(i):
+                s -= A[i, k] * X[k, ch]
+            X[i, ch] = s / A[i, i]
+        for i in range(nfree - 1, -1, -1):
+            s = X[i, ch]
+            for k in range(i + 1, nfree):
+                s -= A[k, i] * X[k, ch]
+            X[i, ch] = s / A[i, i]
+        for i in range(nfree):
+            err -= B[i, ch] * X[i, ch]
+    return err
+
+
+@jit_noalloc
+def _region_fit(sw, tris, ntri, nfree, store, moved, gen):
+    """Least squares over the pixels of triangles ``tris[:ntri]`` (global indices) with
+    the vertices of ``sw.slot >= 0`` free, the others at ``sw.vals``. Fills ``sw.X``
+    (nfree, ch) with the optimum and returns its squared error (inf if singular).
+
+    ``store``: keep each triangle's pixel sums (the region's fit); otherwise reuse those
+    of its triangles that are unchanged and do not have the vertex ``moved``."""
+    channels = sw.sums.shape[3]
+    A, B, vals, slot, mom, g, ff = sw.A, sw.B, sw.vals, sw.slot, sw.mom, sw.g, sw.ff
     A[:nfree, :nfree] = 0.0
     B[:nfree, :] = 0.0
     const = 0.0
-    idx = np.empty(3, np.int64)
-    blk = np.empty((3, 3))
+    blk, idx = sw.blk, sw.idx
     for k in range(ntri):
-        j = -1 if store else _cached(tris, k, ctris, moved, lookup, gen)
-        if j >= 0:
-            idx[0], idx[1], idx[2] = ctris[j, 0], ctris[j, 1], ctris[j, 2]
-            for i in range(6):
-                mom[i] = cmom[j, i]
-            for ch in range(channels):
-                ff[ch] = cff[j, ch]
-                for i in range(3):
-                    g[i, ch] = cg[j, i, ch]
-        else:
-            a, b, c = tris[k, 0], tris[k, 1], tris[k, 2]
-            idx[0], idx[1], idx[2] = a, b, c
-            _tri_moments(px[a], py[a], px[b], py[b], px[c], py[c], sums, width, height, mom,
-                         g, ff)
-            if store:
-                for i in range(6):
-                    cmom[k, i] = mom[i]
-                for ch in range(channels):
-                    cff[k, ch] = ff[ch]
-                    for i in range(3):
-                        cg[k, i, ch] = g[i, ch]
+        j = _triangle_sums(sw, tris, k, store, moved, gen)
+        rows, r = (sw.region, j) if j >= 0 else (tris, k)
+        idx[0], idx[1], idx[2] = rows[r, 0], rows[r, 1], rows[r, 2]
         blk[0, 0], blk[0, 1], blk[0, 2] = mom[0], mom[1], mom[2]
         blk[1, 0], blk[1, 1], blk[1, 2] = mom[1], mom[3], mom[4]
         blk[2, 0], blk[2, 1], blk[2, 2] = mom[2], mom[4], mom[5]
@@ -198,40 +292,10 @@ def _region_fit(tris, ntri, px, py, vals, slot, nfree, sums, A, B, X, mom, g, ff
                 elif sj < 0:
                     for ch in range(channels):
                         const += w * vals[idx[i], ch] * vals[idx[j], ch]
-    # Cholesky in place (lower); the tiny ridge keeps vertices that own no pixel solvable
-    tr = 0.0
-    for i in range(nfree):
-        tr += A[i, i]
-    ridge = 1e-12 * tr + 1e-12
-    for i in range(nfree):
-        for j in range(i + 1):
-            s = A[i, j] + (ridge if i == j else 0.0)
-            for k in range(j):
-                s -= A[i, k] * A[j, k]
-            if i == j:
-                if s <= 0.0:
-                    return np.inf
-                A[i, i] = np.sqrt(s)
-            else:
-                A[i, j] = s / A[j, j]
-    err = const
-    for ch in range(channels):
-        for i in range(nfree):
-            s = B[i, ch]
-            for k in range(i):
-                s -= A[i, k] * X[k, ch]
-            X[i, ch] = s / A[i, i]
-        for i in range(nfree - 1, -1, -1):
-            s = X[i, ch]
-            for k in range(i + 1, nfree):
-                s -= A[k, i] * X[k, ch]
-            X[i, ch] = s / A[i, i]
-        for i in range(nfree):
-            err -= B[i, ch] * X[i, ch]
-    return err
+    return _solve(A, B, sw.X, nfree, const)
 
 
-@jit
+@jit_noalloc
 def _rings(v, start, items, tri, stamp, gen, level, out, depth):
     """Vertices within ``depth`` edges of ``v`` (BFS); out[:count], level[] per vertex.
 
@@ -260,16 +324,187 @@ def _rings(v, start, items, tri, stamp, gen, level, out, depth):
     return count
 
 
-@jit
+@jit_noalloc
 def _release(ring, count, slot):
     """Mark the vertices ``ring[:count]`` fixed again."""
     for k in range(count):
         slot[ring[k]] = -1
 
 
+@jit_noalloc
+def _free_region(sw, cnt, gen):
+    """Number the free vertices (the visited vertex and its 1-ring, ``sw.ring``'s first
+    entries: BFS levels ascend) in ``sw.slot`` and list their triangles, the region R,
+    in ``sw.region``. Returns (free count, triangle count, twice R's area), the counts
+    -1 if a limit is exceeded."""
+    px, py, ring, level, slot = sw.px, sw.py, sw.ring, sw.level, sw.slot
+    tri, start, items, rstamp = sw.mesh.tri, sw.start, sw.items, sw.rstamp
+    nfree = 0
+    for k in range(cnt):
+        if level[ring[k]] > 1:
+            break
+        if nfree >= MAX_FREE:
+            return -1, -1, 0
+        slot[ring[k]] = nfree
+        nfree += 1
+    nreg = 0
+    area = 0
+    for k in range(nfree):
+        u = ring[k]
+        for q in range(start[u], start[u + 1]):
+            t = items[q]
+            if rstamp[t] == gen:
+                continue
+            rstamp[t] = gen
+            sw.rindex[t] = nreg
+            if nreg >= MAX_REGION:
+                return -1, -1, 0
+            a, b, c = tri[3 * t], tri[3 * t + 1], tri[3 * t + 2]
+            sw.region[nreg, 0], sw.region[nreg, 1], sw.region[nreg, 2] = a, b, c
+            area += orient2d(px[a], py[a], px[b], py[b], px[c], py[c])
+            nreg += 1
+    return nfree, nreg, area
+
+
 @jit
-def _sweep(px, py, n, width, height, grid, offsets, sums, vals, occ, done, mesh, stack,
-           lmesh, bmesh, lstack):
+def _base_mesh(sw, v, cnt):
+    """Triangulate the corners and the 3-ring of ``v`` without ``v`` into ``sw.bmesh``
+    (``sw.lmap``: local to global index); False if that fails."""
+    bmesh, lmap = sw.bmesh, sw.lmap
+    init_rectangle(bmesh, sw.occ.shape[1], sw.occ.shape[0])
+    for k in range(4):
+        lmap[k] = k
+    nl = 4
+    for k in range(cnt):
+        u = sw.ring[k]
+        if u < 4 or u == v:
+            continue
+        lmap[nl] = u
+        bmesh.px[nl], bmesh.py[nl] = sw.px[u], sw.py[u]
+        nl += 1
+    return insert_all(bmesh, np.arange(4, nl), sw.lstack) == delaunay.OK
+
+
+@jit_inline
+def _in_ring(sw, u, depth, gen):
+    """Is vertex ``u`` within ``depth`` rings of the visited vertex?"""
+    return sw.stamp[u] == gen and sw.level[u] <= depth
+
+
+@jit_noalloc
+def _local_triangles(sw, v, cx, cy, gen, area):
+    """The triangles over R once ``v`` moves to ``(cx, cy)``, into ``sw.cand``.
+
+    They are the triangles of the base mesh with the candidate added that touch the
+    1-ring or the candidate; all their vertices must lie in the 2-ring and they must
+    cover R's (twice) ``area`` exactly. Returns their count, or -1. Leaves ``v`` at the
+    candidate in ``sw.px, py`` when it succeeds."""
+    bmesh, lmesh, lmap = sw.bmesh, sw.lmesh, sw.lmap
+    nb, mb = bmesh.count[0], bmesh.count[1]
+    for k in range(nb):  # element loops: a slice copy may allocate (jit_noalloc)
+        lmesh.px[k], lmesh.py[k] = bmesh.px[k], bmesh.py[k]
+    for e in range(3 * mb):
+        lmesh.tri[e], lmesh.half[e] = bmesh.tri[e], bmesh.half[e]
+    lmesh.count[0], lmesh.count[1] = nb, mb
+    lmap[nb] = v
+    lmesh.px[nb], lmesh.py[nb] = cx, cy
+    t = locate(lmesh, cx, cy, 0)
+    if t < 0 or insert(lmesh, nb, t, sw.lstack, sw.no_dirty, sw.no_flags, 0) < 0:
+        return -1
+    lmesh.count[0] += 1
+    ncand = 0
+    for lt in range(lmesh.count[1]):
+        a = lmap[lmesh.tri[3 * lt]]
+        b = lmap[lmesh.tri[3 * lt + 1]]
+        c = lmap[lmesh.tri[3 * lt + 2]]
+        if not (_in_ring(sw, a, 1, gen) or _in_ring(sw, b, 1, gen) or _in_ring(sw, c, 1, gen)):
+            continue
+        if (not (_in_ring(sw, a, 2, gen) and _in_ring(sw, b, 2, gen)
+                 and _in_ring(sw, c, 2, gen)) or ncand >= MAX_REGION):
+            return -1
+        sw.cand[ncand, 0], sw.cand[ncand, 1], sw.cand[ncand, 2] = a, b, c
+        ncand += 1
+    px, py = sw.px, sw.py
+    ox, oy = px[v], py[v]
+    px[v], py[v] = cx, cy
+    covered = 0
+    for k in range(ncand):
+        a, b, c = sw.cand[k, 0], sw.cand[k, 1], sw.cand[k, 2]
+        covered += orient2d(px[a], py[a], px[b], py[b], px[c], py[c])
+    if covered != area:
+        px[v], py[v] = ox, oy
+        return -1
+    return ncand
+
+
+@jit_noalloc
+def _best_move(sw, v, nfree, e_old, gen, area):
+    """The candidate pixel of ``v`` that lowers the region's error most (by more than
+    `MIN_GAIN`), its refit free values in ``sw.Xbest``; (-1, -1) if none does."""
+    width, height = sw.occ.shape[1], sw.occ.shape[0]
+    channels = sw.sums.shape[3]
+    best_e = e_old - MIN_GAIN
+    best_x, best_y = -1, -1
+    ox, oy = sw.px[v], sw.py[v]
+    grid, offsets = sw.grid, sw.offsets
+    # candidates around the grid cell of v, so they are on the grid even if v is not
+    gx, gy = ox - ox % grid, oy - oy % grid
+    for oi in range(offsets.shape[0]):
+        cx = gx + offsets[oi, 0] * grid
+        cy = gy + offsets[oi, 1] * grid
+        if cx < 0 or cy < 0 or cx >= width or cy >= height or sw.occ[cy, cx] >= 0:
+            continue
+        ncand = _local_triangles(sw, v, cx, cy, gen, area)
+        if ncand < 0:
+            continue
+        e_new = _region_fit(sw, sw.cand, ncand, nfree, False, v, gen)
+        sw.px[v], sw.py[v] = ox, oy
+        if e_new < best_e:
+            best_e = e_new
+            best_x, best_y = cx, cy
+            for i in range(nfree):
+                for ch in range(channels):
+                    sw.Xbest[i, ch] = sw.X[i, ch]
+    return best_x, best_y
+
+
+@jit_noalloc
+def _move(sw, v, cnt, x, y, gen):
+    """Move ``v`` to ``(x, y)``, set the refit values of it and its 1-ring, and mark the
+    vertices within 4 rings stale (all of them if there are too many to list)."""
+    c4 = _rings(v, sw.start, sw.items, sw.mesh.tri, sw.stamp, gen, sw.level, sw.ring4, 4)
+    if c4 < 0:
+        sw.stale[:] = True
+    else:
+        for k in range(c4):
+            sw.stale[sw.ring4[k]] = True
+    sw.occ[sw.py[v], sw.px[v]] = -1
+    sw.occ[y, x] = v
+    sw.px[v], sw.py[v] = x, y
+    for k in range(cnt):
+        u = sw.ring[k]
+        s = sw.slot[u]
+        if s >= 0:
+            for ch in range(sw.vals.shape[1]):
+                sw.vals[u, ch] = sw.Xbest[s, ch]
+
+
+@jit
+def _triangulate(sw, n):
+    """The sweep's mesh of the current points and each vertex's triangles; False if the
+    triangulation failed."""
+    mesh = sw.mesh
+    init_rectangle(mesh, sw.occ.shape[1], sw.occ.shape[0])
+    mesh.px[:n] = sw.px
+    mesh.py[:n] = sw.py
+    if insert_all(mesh, np.arange(4, n), sw.stack) != delaunay.OK:
+        return False
+    _incidence(mesh.tri, mesh.count[1], n, sw.start, sw.items)
+    return True
+
+
+@jit
+def _sweep(sw, done):
     """Visit, in index order, each vertex neither done nor near a move of this sweep.
 
     The rings come from the Delaunay triangulation of the points at the start of the
@@ -277,185 +512,33 @@ def _sweep(px, py, n, width, height, grid, offsets, sums, vals, occ, done, mesh,
     regions may have changed): they stay not done for the next sweep. Returns the number
     of moves, or -1 if the triangulation failed.
     """
-    channels = sums.shape[3]
-    init_rectangle(mesh, width, height)
-    mesh.px[:n] = px
-    mesh.py[:n] = py
-    if insert_all(mesh, np.arange(4, n), stack) != delaunay.OK:
+    n = sw.px.shape[0]
+    if not _triangulate(sw, n):
         return -1
-    m = mesh.count[1]
-    tri = mesh.tri
-    start = np.zeros(n + 1, np.int64)
-    items = np.empty(3 * m, np.int64)
-    _incidence(tri, m, n, start, items)
-
-    stamp = np.zeros(n, np.int64)
-    level = np.zeros(n, np.int64)
-    rstamp = np.zeros(m, np.int64)
-    rindex = np.zeros(m, np.int64)
-    lookup = (start, items, rstamp, rindex)
-    slot = np.full(n, -1, np.int64)
-    stale = np.zeros(n, np.bool_)
-    ring = np.empty(MAX_LOCAL, np.int64)
-    ring4 = np.empty(4 * MAX_LOCAL, np.int64)
-    region = np.empty((MAX_REGION, 3), np.int64)
-    cand = np.empty((MAX_REGION, 3), np.int64)
-    lmap = np.empty(MAX_LOCAL + 8, np.int64)
-    A = np.empty((MAX_FREE, MAX_FREE))
-    B = np.empty((MAX_FREE, channels))
-    X = np.empty((MAX_FREE, channels))
-    Xbest = np.empty((MAX_FREE, channels))
-    mom = np.empty(6)
-    cmom = np.empty((MAX_REGION, 6))
-    cg = np.empty((MAX_REGION, 3, channels))
-    cff = np.empty((MAX_REGION, channels))
-    g = np.empty((3, channels))
-    ff = np.empty(channels)
-    no_dirty = np.empty(0, np.int64)
-    no_flags = np.empty(0, np.bool_)
+    sw.stamp[:] = 0
+    sw.rstamp[:] = 0
+    sw.stale[:] = False
     gen = 0
     moved = 0
     for v in range(4, n):
-        if done[v] or stale[v]:
+        if done[v] or sw.stale[v]:
             continue
         done[v] = True
         gen += 1
-        cnt = _rings(v, start, items, tri, stamp, gen, level, ring, 3)
+        cnt = _rings(v, sw.start, sw.items, sw.mesh.tri, sw.stamp, gen, sw.level, sw.ring, 3)
         if cnt < 0:
             continue
-        # free vertices: v and N1 (BFS order: levels ascend); region R: their triangles
-        nfree = 0
-        nreg = 0
-        area_r = 0
-        ok = True
-        for k in range(cnt):
-            u = ring[k]
-            if level[u] > 1:
-                break
-            if nfree >= MAX_FREE:
-                ok = False
-                break
-            slot[u] = nfree
-            nfree += 1
-        if ok:
-            for k in range(cnt):
-                u = ring[k]
-                if level[u] > 1:
-                    break
-                for q in range(start[u], start[u + 1]):
-                    t = items[q]
-                    if rstamp[t] != gen:
-                        rstamp[t] = gen
-                        rindex[t] = nreg
-                        if nreg >= MAX_REGION:
-                            ok = False
-                            break
-                        a, b, c = tri[3 * t], tri[3 * t + 1], tri[3 * t + 2]
-                        region[nreg, 0], region[nreg, 1], region[nreg, 2] = a, b, c
-                        area_r += orient2d(px[a], py[a], px[b], py[b], px[c], py[c])
-                        nreg += 1
-                if not ok:
-                    break
-        if not ok:
-            _release(ring, cnt, slot)
-            continue
-        e_old = _region_fit(region, nreg, px, py, vals, slot, nfree, sums, A, B, X, mom, g,
-                            ff, True, region, lookup, gen, v, cmom, cg, cff)
-        if not np.isfinite(e_old):  # singular: no baseline to compare moves against
-            _release(ring, cnt, slot)
-            continue
-        best_e = e_old - MIN_GAIN
-        # the base of every candidate's local triangulation: the corners and N3 - v
-        init_rectangle(bmesh, width, height)
-        for k in range(4):
-            lmap[k] = k
-        nl = 4
-        for k in range(cnt):
-            u = ring[k]
-            if u < 4 or u == v:
-                continue
-            lmap[nl] = u
-            bmesh.px[nl], bmesh.py[nl] = px[u], py[u]
-            nl += 1
-        if insert_all(bmesh, np.arange(4, nl), lstack) != delaunay.OK:
-            _release(ring, cnt, slot)
-            continue
-        best_x, best_y = -1, -1
-        ox, oy = px[v], py[v]
-        # candidates around the grid cell of v, so they are on the grid even if v is not
-        gx, gy = ox - ox % grid, oy - oy % grid
-        for oi in range(offsets.shape[0]):
-            cx = gx + offsets[oi, 0] * grid
-            cy = gy + offsets[oi, 1] * grid
-            if cx < 0 or cy < 0 or cx >= width or cy >= height or occ[cy, cx] >= 0:
-                continue
-            nb, mb = bmesh.count[0], bmesh.count[1]
-            lmesh.px[:nb] = bmesh.px[:nb]
-            lmesh.py[:nb] = bmesh.py[:nb]
-            lmesh.tri[:3 * mb] = bmesh.tri[:3 * mb]
-            lmesh.half[:3 * mb] = bmesh.half[:3 * mb]
-            lmesh.count[0], lmesh.count[1] = nb, mb
-            lmap[nb] = v
-            lmesh.px[nb], lmesh.py[nb] = cx, cy
-            t = locate(lmesh, cx, cy, 0)
-            if t < 0 or insert(lmesh, nb, t, lstack, no_dirty, no_flags, 0) < 0:
-                continue
-            lmesh.count[0] += 1
-            # the new triangles touching N1 or c: their vertices must lie in N2
-            ncand = 0
-            good = True
-            for lt in range(lmesh.count[1]):
-                a = lmap[lmesh.tri[3 * lt]]
-                b = lmap[lmesh.tri[3 * lt + 1]]
-                c = lmap[lmesh.tri[3 * lt + 2]]
-                if (stamp[a] != gen or level[a] > 1) and (stamp[b] != gen or level[b] > 1) \
-                        and (stamp[c] != gen or level[c] > 1):
-                    continue
-                if (stamp[a] != gen or stamp[b] != gen or stamp[c] != gen or level[a] > 2
-                        or level[b] > 2 or level[c] > 2 or ncand >= MAX_REGION):
-                    good = False
-                    break
-                cand[ncand, 0], cand[ncand, 1], cand[ncand, 2] = a, b, c
-                ncand += 1
-            if not good:
-                continue
-            # ... and cover R exactly
-            px[v], py[v] = cx, cy
-            area_n = 0
-            for k in range(ncand):
-                a, b, c = cand[k, 0], cand[k, 1], cand[k, 2]
-                area_n += orient2d(px[a], py[a], px[b], py[b], px[c], py[c])
-            if area_n != area_r:
-                px[v], py[v] = ox, oy
-                continue
-            e_new = _region_fit(cand, ncand, px, py, vals, slot, nfree, sums, A, B, X, mom,
-                                g, ff, False, region, lookup, gen, v, cmom, cg, cff)
-            px[v], py[v] = ox, oy
-            if e_new < best_e:
-                best_e = e_new
-                best_x, best_y = cx, cy
-                for i in range(nfree):
-                    for ch in range(channels):
-                        Xbest[i, ch] = X[i, ch]
-        if best_x >= 0:
-            moved += 1
-            gen += 1
-            c4 = _rings(v, start, items, tri, stamp, gen, level, ring4, 4)
-            if c4 < 0:  # too many to list: end the sweep here
-                stale[:] = True
-            else:
-                for k in range(c4):
-                    stale[ring4[k]] = True
-            occ[oy, ox] = -1
-            occ[best_y, best_x] = v
-            px[v], py[v] = best_x, best_y
-            for k in range(cnt):
-                u = ring[k]
-                s = slot[u]
-                if s >= 0:
-                    for ch in range(channels):
-                        vals[u, ch] = Xbest[s, ch]
-        _release(ring, cnt, slot)
+        nfree, nreg, area = _free_region(sw, cnt, gen)
+        if nfree >= 0:
+            e_old = _region_fit(sw, sw.region, nreg, nfree, True, v, gen)
+            # singular: no baseline to compare moves against
+            if np.isfinite(e_old) and _base_mesh(sw, v, cnt):
+                x, y = _best_move(sw, v, nfree, e_old, gen, area)
+                if x >= 0:
+                    moved += 1
+                    gen += 1
+                    _move(sw, v, cnt, x, y, gen)
+        _release(sw.ring, cnt, sw.slot)
     return moved
 
 
@@ -548,22 +631,16 @@ def relocate(image, points, grid=1, passes=3, radius=1):
     if n == 4 or passes == 0 or radius == 0:
         return pts
 
-    mesh = delaunay.empty_mesh(n)
-    stack = delaunay.flip_stack(mesh)
-    lmesh = delaunay.empty_mesh(MAX_LOCAL + 8)
-    bmesh = delaunay.empty_mesh(MAX_LOCAL + 8)
-    lstack = delaunay.flip_stack(lmesh)
-    offsets = _offsets(radius)
     sums = _row_sums(img)
     vals = img[py, px]  # where the first fit starts; each pass refits from the last
+    sw = _new_sweep(px, py, vals, sums, occ, grid, _offsets(radius))
     for _ in range(passes):
-        vals = fit.delaunay_fit(np.stack([px, py], 1), img, vals)[1]
+        sw.vals[:] = fit.delaunay_fit(np.stack([px, py], 1), img, sw.vals)[1]
         done = np.zeros(n, np.bool_)
         done[:4] = True
         moved = 0
         while not done.all():
-            count = _sweep(px, py, n, width, height, grid, offsets, sums, vals, occ, done,
-                           mesh, stack, lmesh, bmesh, lstack)
+            count = _sweep(sw, done)
             if count < 0:  # cannot happen for distinct points inside: keep what we have
                 return np.stack([px, py], 1)
             moved += count
