@@ -992,6 +992,18 @@ export class TriDecoder {
   }
 }
 
+/**
+ * The header of a file from its first bytes: width, height, channels, sampleType,
+ * levels, levelPoints, nPoints, grid, step, offset, transform, metric, chunks,
+ * streamStart, streamLength. Throws TriFormatError if the bytes end inside it.
+ */
+export function readHeader(bytes, { maxPixels = MAX_PIXELS } = {}) {
+  const data = bytes instanceof Uint8Array ? bytes : new Uint8Array(bytes);
+  const h = parseHeader(data, data.length, maxPixels);
+  if (!h) throw new TriFormatError(null, 'the file ends inside its header');
+  return h;
+}
+
 function decoderFor(bytes, options) {
   const data = bytes instanceof Uint8Array ? bytes : new Uint8Array(bytes);
   const dec = new TriDecoder(options);

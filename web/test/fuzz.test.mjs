@@ -1,0 +1,137 @@
+// Hostile input: mutants of valid files (truncations at every offset, bit flips with
+// the CRCs repaired half of the time so that damage reaches the stream, random bytes)
+// must decode or throw TriFormatError, each within 2 s; hostile headers must not make
+// the decoder allocate before their size checks. Fixed seed, bounded count.
+import { test } from 'node:test';
+import assert from 'node:assert/strict';
+import { readFileSync, readdirSync } from 'node:fs';
+import path from 'node:path';
+import { decode, decodeMesh, readHeader, TriDecoder, TriFormatError } from '../tri.js';
+import { writeTri, fixCrcs, rng, randomLevels, varint } from '../testing/encoder.mjs';
+import { ROOT } from '../testing/python.mjs';
+
+const DIR = path.join(ROOT, 'tests', 'data', 'conformance');
+
+function samples() {
+  const files = readdirSync(DIR).filter((f) => f.endsWith('.tri')).map((f) => readFileSync(path.join(DIR, f)));
+  const random = rng(9);
+  const levels = randomLevels(random, 24 * 16, 60, 3, [0, 23, 360, 383]);
+  files.push(writeTri({ width: 24, height: 16, channels: 3, transform: 1, levels,
+    residuals: Array.from({ length: 64 }, () => [0, 1, 2].map(() => Math.round((random() - 0.5) * 60))) }));
+  files.push(writeTri({ width: 5, height: 1, levels: [[1, 3]], chunks: [{ type: 'zzzz', data: [1, 2] }] }));
+  files.push(writeTri({ width: 9, height: 7, sampleCode: 1, step: 3, offset: 100, grid: 2,
+    levels: [[3, 11], [7]], residuals: [[900], [4000], [30], [65000], [5], [-70], [300]] }));
+  files.push(writeTri({ width: 6, height: 6, sampleCode: 3, step: 0.25, offset: -3,
+    levels: [[8, 15, 20]], residuals: [[1], [40], [-8], [3], [2], [2], [-1]] }));
+  files.push(writeTri({ width: 1, height: 1, residuals: [[200]] }));
+  return files.filter((f) => { try { decode(f); return true; } catch { return false; } });
+}
+
+let slowest = 0;
+function survive(bytes, what) {
+  const t = performance.now();
+  try {
+    decode(bytes);
+  } catch (e) {
+    if (!(e instanceof TriFormatError)) assert.fail(`${what}: ${e.stack}`);
+  }
+  const dt = performance.now() - t;
+  slowest = Math.max(slowest, dt);
+  assert.ok(dt < 2000, `${what}: ${dt} ms`);
+}
+
+function streamStartOf(bytes) {
+  try { return readHeader(bytes, { maxPixels: Infinity }).streamStart; } catch { return -1; }
+}
+
+test('mutants decode or throw TriFormatError, each within 2 s', () => {
+  const files = samples();
+  assert.ok(files.length >= 3);
+  const random = rng(12345);
+  let count = 0;
+  for (const [i, f] of files.entries()) {
+    for (let k = 0; k < f.length; k++) { survive(f.subarray(0, k), `file ${i}[:${k}]`); count++; }
+  }
+  for (let n = 0; n < 3000; n++) {
+    const f = files[n % files.length];
+    const m = Uint8Array.from(f);
+    const flips = 1 + Math.floor(random() * 3);
+    for (let j = 0; j < flips; j++) m[Math.floor(random() * m.length)] ^= 1 << Math.floor(random() * 8);
+    const s = streamStartOf(f);
+    survive(n % 2 && s > 0 ? fixCrcs(m, s) : m, `flip ${n}`);
+    count++;
+  }
+  for (let n = 0; n < 500; n++) {
+    const f = files[n % files.length];
+    const m = Uint8Array.from(f);
+    const s = Math.max(4, streamStartOf(f));
+    // random bytes over the stream (CRCs repaired) or anywhere after the version
+    const from = n % 2 ? s : 4;
+    for (let j = from; j < m.length - 4; j++) m[j] = Math.floor(random() * 256);
+    survive(n % 2 ? fixCrcs(m, s) : m, `random ${n}`);
+    const junk = Uint8Array.from({ length: Math.floor(random() * 200) }, () => Math.floor(random() * 256));
+    survive(junk, `junk ${n}`);
+    count += 2;
+  }
+  assert.ok(count > 4000);
+});
+
+test('mutants pushed in pieces behave as when decoded whole', () => {
+  const files = samples();
+  const random = rng(77);
+  for (let n = 0; n < 300; n++) {
+    const f = files[n % files.length];
+    const m = Uint8Array.from(f);
+    m[Math.floor(random() * m.length)] ^= 1 << Math.floor(random() * 8);
+    const s = streamStartOf(f);
+    const bytes = s > 0 ? fixCrcs(m, s) : m;
+    let whole = null;
+    try { decode(bytes); } catch (e) { whole = e; }
+    const dec = new TriDecoder();
+    let streamed = null;
+    try {
+      for (let k = 0; k < bytes.length; k += 7) dec.push(bytes.subarray(k, k + 7));
+    } catch (e) { streamed = e; }
+    assert.ok(!streamed || streamed instanceof TriFormatError, String(streamed));
+    // a whole-file error is found by the stream too (perhaps another rule, earlier)
+    if (whole && whole.rule) assert.ok(streamed, `mutant ${n}: ${whole.message} only when whole`);
+  }
+});
+
+function header({ width, height, levelPoints, streamLength, stream = [] }) {
+  const f = writeTri({ width, height, levels: [], levelPoints, stream: Uint8Array.from(stream), streamLength });
+  return f;
+}
+
+test('hostile headers: no allocation before the size checks, none in proportion to claims', () => {
+  const big = (f, options) => {
+    globalThis.gc?.();
+    const before = process.memoryUsage().arrayBuffers;
+    let error = null;
+    try { decodeMesh(f, options); } catch (e) { error = e; }
+    const grown = process.memoryUsage().arrayBuffers - before;
+    assert.ok(grown < 4e6, `${grown} bytes allocated`);
+    return error;
+  };
+  // over the pixel limit: refused from the header alone
+  let e = big(header({ width: 16384, height: 16384, levelPoints: [] }));
+  assert.ok(e instanceof TriFormatError && /limit/.test(e.message));
+  // 2^27 pixels and 2^26 points claimed, 4 GiB of stream claimed, 12 bytes present
+  e = big(header({ width: 16384, height: 8192, levelPoints: [2 ** 26], streamLength: 2 ** 32 - 1,
+    stream: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11] }));
+  assert.ok(e === null || e instanceof TriFormatError);
+  // n_levels of 255 claimed with 2 bytes present
+  const lying = Uint8Array.from([0x89, 0x54, 0x52, 4, 2, 2, 0, 0, 1, 1, 0, ...varint(255), 1]);
+  assert.throws(() => decode(lying), (x) => x instanceof TriFormatError && x.rule === null);
+  // a streaming decoder holds only what it received
+  const dec = new TriDecoder();
+  const h = header({ width: 16384, height: 8192, levelPoints: [2 ** 26], streamLength: 2 ** 32 - 1 });
+  const before = process.memoryUsage().arrayBuffers;
+  assert.equal(dec.push(h.subarray(0, h.length - 4)), null);
+  assert.ok(process.memoryUsage().arrayBuffers - before < 4e6);
+});
+
+test('the slowest mutant', (t) => {
+  assert.ok(slowest < 2000);
+  t.diagnostic(`slowest mutant: ${slowest.toFixed(1)} ms`);
+});
