@@ -10,7 +10,7 @@ import numpy as np
 
 from . import decoder, encoder, io
 from .format import TriFormatError
-from .metrics import METRICS
+from .format import METRICS
 
 
 def _one_line_errors(fn):
@@ -76,18 +76,21 @@ def _encode_file(src, dst, options, show_progress):
 @click.option("--effort", type=click.IntRange(min=0), default=encoder.DEFAULT_EFFORT,
               show_default=True,
               help="Passes moving the points to better pixels: slower, sharper (0: none).")
+@click.option("--levels", type=click.IntRange(1, 255),
+              help="Most levels after the corners (1: one level, the best non-progressive "
+                   "file) [default: levels growing 2x].")
 @click.option("-j", "--jobs", type=click.IntRange(min=1), default=1, show_default=True,
               help="Processes for several inputs.")
 @click.option("-q", "--quiet", is_flag=True, help="No progress bar and no summary.")
 @_one_line_errors
 def encode(inputs, output, metric, points, density, rmse, psnr, max_error, max_bytes, effort,
-           jobs, quiet):
+           levels, jobs, quiet):
     """Encode images (PNG, TIFF, ... or .npy grids) as .tri files.
 
     With no stop rule the encoder keeps 1% of the pixels.
     """
     options = dict(metric=metric, points=points, density=density, rmse=rmse, psnr=psnr,
-                   max_error=max_error, max_bytes=max_bytes, effort=effort)
+                   max_error=max_error, max_bytes=max_bytes, effort=effort, levels=levels)
     if len(inputs) == 1 and not os.path.isdir(output):
         pairs = [(inputs[0], output)]
     else:
@@ -132,7 +135,8 @@ def decode(source, output, out_format, level, max_bytes, strict, every_level):
         image = _decode_streaming(source, every_level, suffix, max_bytes, strict)
     else:
         data = _read_input(source)
-        image = decoder.decode(data[:max_bytes] if max_bytes else data, level, strict)
+        image = decoder.decode(data[:max_bytes] if max_bytes else data, level=level,
+                               strict=strict)
     if output is not None:
         io.write_image(output, image, suffix)
 
@@ -140,27 +144,32 @@ def decode(source, output, out_format, level, max_bytes, strict, every_level):
 def _decode_streaming(source, folder, suffix, max_bytes, strict):
     """Feed the file in pieces as a slow link would, writing each level's picture."""
     os.makedirs(folder, exist_ok=True)
-    dec = decoder.Decoder()
+    dec = decoder.Decoder(draw=False, max_level=0)  # one level at a time, each drawn
     stream = sys.stdin.buffer if source == "-" else open(source, "rb")
     received = 0
-    image = None
     try:
         while max_bytes is None or received < max_bytes:
             piece = stream.read(4096 if max_bytes is None else min(4096, max_bytes - received))
             if not piece:
                 break
             received += len(piece)
-            images = dec.feed(piece)
-            first = dec.levels_done - len(images)
-            for k, image in enumerate(images, start=first):
-                io.write_image(os.path.join(folder, f"level-{k:02d}{suffix}"), image, suffix)
+            dec.feed(piece)
+            while dec.levels_done == dec.max_level + 1:
+                io.write_image(os.path.join(folder, f"level-{dec.max_level:02d}{suffix}"),
+                               dec.image(), suffix)
+                if dec.max_level + 1 == len(dec.header.levels):
+                    break
+                dec.max_level += 1
+                dec.feed(b"")
     finally:
         if stream is not sys.stdin.buffer:
             stream.close()
-    if image is None:
+    if dec.header is None or dec.levels_done == 0:
         raise TriFormatError("no complete level in the input")
+    image = dec.image()
     if not dec.complete:
-        message = f"truncated file: decoded {dec.levels_done} of {len(dec.header.levels)} levels"
+        message = (f"truncated file: decoded {dec.points_done} of {dec.header.n_points} "
+                   "points")
         if strict:
             raise TriFormatError(message)
         warnings.warn(message, decoder.TruncatedFileWarning)

@@ -34,41 +34,47 @@ RELOCATE_RADIUS = 2  # candidates up to 2 grid steps away: +1.94 dB mean against
 RELOCATE_TRIES = 2  # relocations at fewer points when one pushes a file over max_bytes
 
 
-def level_sizes(n_points, n_corners, growth=LEVEL_GROWTH, first=FIRST_LEVEL):
+def level_sizes(n_points, n_corners, growth=LEVEL_GROWTH, first=FIRST_LEVEL, most=None):
     """Points per level: the corners, then levels ``growth`` times larger each.
 
     Counted down from the whole: level ends at ``n_points``, ``n_points / growth``,
     ``n_points / growth**2``... (rounded), down to the last end that leaves at least
-    ``first`` points after the corners. So the last level holds about ``1 - 1/growth``
-    of the points, whatever their count, and no level is empty.
+    ``first`` points after the corners, and at most ``most`` levels after the corners.
+    So the last level holds about ``1 - 1/growth`` of the points, whatever their count,
+    and no level is empty.
     """
     ends = [n_points]
-    while ends[-1] / growth - n_corners >= first:
+    while (ends[-1] / growth - n_corners >= first
+           and (most is None or len(ends) < most) and len(ends) < fmt.MAX_LEVELS):
         ends.append(int(round(ends[-1] / growth)))
     bounds = [n_corners] + ends[::-1]
     return [n_corners] + [b - a for a, b in zip(bounds, bounds[1:]) if b > a]
 
 
 def write(points, values, header):
-    """Bytes of a .tri file for points in insertion order (corners first)."""
-    out = [fmt.SIGNATURE, fmt.pack_chunk(fmt.CHUNK_HEADER, header.pack())]
-    models = entropy.new_models(header.channels)
-    mesh = ProgressiveMesh(header.width, header.height, header.channels, len(points))
+    """Bytes of a .tri file for points in level order (corners first)."""
+    mesh = ProgressiveMesh(header.width, header.height, header.channels)
+    corner_order = [tuple(p) for p in points[:header.levels[0]]]
+    banks, tokens = [], []
     start = 0
-    for size in header.levels:
+    for k, size in enumerate(header.levels):
         xy, vals = points[start:start + size], values[start:start + size]
-        indices = header.grid_index(xy)
-        order = np.argsort(indices, kind="stable")
-        xy, vals, indices = xy[order], vals[order], indices[order]
-        # level 0 is the corners, in corner order: only their values are coded
-        gaps = np.diff(indices, prepend=-1) - 1 if start else np.zeros(0, np.int64)
-        residuals = fmt.zigzag(vals - mesh.predict(xy))
-        payload = entropy.encode_level(gaps, residuals, models)
-        out.append(fmt.pack_chunk(fmt.CHUNK_LEVEL, payload))
+        if k == 0:  # the corners, in corner order: only their values are coded
+            order = [corner_order.index(c) for c in fmt.corners(header.width, header.height)]
+        else:  # ascending grid index, coded as gaps
+            order = np.argsort(header.grid_index(xy), kind="stable")
+        xy, vals = xy[order], vals[order]
+        columns = [fmt.zigzag(vals - mesh.predict(xy))]
+        if k:
+            columns.insert(0, np.diff(header.grid_index(xy), prepend=-1)[:, None] - 1)
+        point_tokens = np.column_stack(columns)
+        tokens.append(point_tokens.ravel())
+        banks.append(np.tile(np.arange(point_tokens.shape[1]) + (0 if k else 1), size))
         mesh.add(xy, vals)
         start += size
-    out.append(fmt.pack_chunk(fmt.CHUNK_END, b""))
-    return b"".join(out)
+    stream = entropy.encode_stream(np.concatenate(banks), np.concatenate(tokens),
+                                   header.channels)
+    return fmt.pack_file(header, stream)
 
 
 def decoded_image(points, values, quantizer, width, height):
@@ -102,7 +108,7 @@ class _Targets:
         return self.rmse is not None or self.max_error is not None
 
 
-def _validate(points, density, rmse, psnr, max_error, max_bytes, effort):
+def _validate(points, density, rmse, psnr, max_error, max_bytes, effort, levels):
     try:
         whole = int(effort) == effort and effort >= 0
     except (TypeError, ValueError):
@@ -115,12 +121,15 @@ def _validate(points, density, rmse, psnr, max_error, max_bytes, effort):
             raise ValueError(f"{name} must be a non-negative number, got {value}")
     if psnr is not None and not np.isfinite(psnr):
         raise ValueError(f"psnr must be finite, got {psnr}")
+    if levels is not None and not (int(levels) == levels and 1 <= levels <= fmt.MAX_LEVELS):
+        raise ValueError(f"levels must be an integer in 1..{fmt.MAX_LEVELS}, got {levels!r}")
     if density is not None and not 0 < density <= 1:
         raise ValueError(f"density must be in (0, 1], got {density}")
 
 
 def encode(image, *, metric=None, points=None, density=None, rmse=None, psnr=None,
-           max_error=None, max_bytes=None, effort=DEFAULT_EFFORT, progress=None):
+           max_error=None, max_bytes=None, effort=DEFAULT_EFFORT, levels=None, chunks=(),
+           progress=None):
     """Encode an image or elevation grid as .tri bytes.
 
     Parameters
@@ -142,12 +151,17 @@ def encode(image, *, metric=None, points=None, density=None, rmse=None, psnr=Non
     effort : int
         Passes of vertex relocation once the point count is chosen (0: none, fastest).
         Not done under ``max_error`` (its values are not refitted).
+    levels : int, optional
+        Most levels after the corners: 1 gives the best single-resolution file; by
+        default levels grow `LEVEL_GROWTH` times, so that any prefix draws well.
+    chunks : sequence of (bytes, bytes)
+        Ancillary chunks (type, payload) stored in the header, see `codec.metadata`.
     progress : callable, optional
         Called with the number of points chosen so far.
 
     With no rule at all the encoder stops at 1% of the pixels.
     """
-    _validate(points, density, rmse, psnr, max_error, max_bytes, effort)
+    _validate(points, density, rmse, psnr, max_error, max_bytes, effort, levels)
     image = quantize.check_image(image)
     targets = _Targets(image, rmse, psnr, max_error)
     quantizer = quantize.choose(image, max_error, targets.rmse)
@@ -190,8 +204,9 @@ def encode(image, *, metric=None, points=None, density=None, rmse=None, psnr=Non
         if refiner.n_points == before:
             break
     res = refiner.result()
-    return _Prefixes(res, coded, image, quantizer, targets, metric_id(metric), grid,
-                     fitted=max_error is None).best(max_bytes, int(effort))
+    prefixes = _Prefixes(res, coded, image, quantizer, targets, metric_id(metric), grid,
+                         fitted=max_error is None, levels=levels, chunks=list(chunks))
+    return prefixes.best(max_bytes, int(effort))
 
 
 class _Prefixes:
@@ -202,8 +217,10 @@ class _Prefixes:
     chosen, the points of the fitted file are relocated (`best`).
     """
 
-    def __init__(self, res, coded, image, quantizer, targets, metric, grid, fitted):
+    def __init__(self, res, coded, image, quantizer, targets, metric, grid, fitted, levels,
+                 chunks):
         self.res, self.coded, self.image, self.grid = res, coded, image, grid
+        self.levels, self.chunks = levels, chunks
         self.targets, self.metric = targets, metric
         self.height, self.width = image.shape[:2]
         self.n_corners = len(fmt.corners(self.width, self.height))
@@ -244,8 +261,9 @@ class _Prefixes:
     def data(self, n, values):
         q = self.quantizer
         header = fmt.Header(self.width, self.height, q.channels, self.image.dtype, q.transform,
-                            self.metric, q.step, q.offset, level_sizes(n, self.n_corners),
-                            self.grid)
+                            self.metric, q.step, q.offset,
+                            level_sizes(n, self.n_corners, most=self.levels), self.grid,
+                            self.chunks)
         return write(self.res.points[:n], values, header)
 
     def meets_targets(self, n, values):

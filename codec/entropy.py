@@ -1,4 +1,4 @@
-"""Adaptive binary range coding of the level data (LZMA-style coder, 12-bit models).
+"""Adaptive binary range coding of the vertex stream (LZMA-style coder, 12-bit models).
 
 A non-negative integer ``u`` is binarised as Exp-Golomb: with ``v = u + 1`` and
 ``k = bitlength(v) - 1``, ``k`` ones and a zero (unary), then the ``k`` bits of ``v``
@@ -9,7 +9,7 @@ mantissa bit ``j`` of a ``k``-bit mantissa.
 Context banks: bank 0 for position gaps, bank ``1 + c`` for the residuals of channel
 ``c``. (Banks by the previous gap, by the level's density or by the value spread of the
 coarser triangle were measured and cost more than they gained: the models learn slower.)
-Models start at probability 1/2 before level 0 and carry over from level to level.
+Models start at probability 1/2 when the stream starts and carry over from level to level.
 """
 import numpy as np
 
@@ -18,10 +18,15 @@ from ._jit import jit
 PROB_BITS = 12
 PROB_INIT = 1 << (PROB_BITS - 1)
 ADAPT_SHIFT = 5
-MAX_K = 48  # unary length limit: values below 2**47
+MAX_K = 48  # models per bank: unary U[0..47], mantissas M[k][j] for j < k < 48
+MAX_UNARY = 46  # a decoder rejects a unary run this long
+MAX_TOKEN = (1 << MAX_UNARY) - 1  # so every token is below this
 BANK = MAX_K + MAX_K * MAX_K  # unary models, then mantissa models per (k, bit)
 TOP = 1 << 24
-READ_AHEAD = 4  # bytes past a level's end the decoder may read (as 0), and so may be dropped
+READ_AHEAD = 4  # bytes past the stream's end the decoder may read (as 0), and so may be dropped
+
+# why `StreamDecoder.points` stopped
+DONE, NEED_BYTES, BAD_POSITION, BAD_VALUE = range(4)
 
 
 def new_models(channels):
@@ -86,17 +91,14 @@ def _encode_uint(st, out, models, bank, u):
 
 
 @jit
-def _encode_level(gaps, values_u, models, out):
+def _encode_tokens(banks, values, models, out):
     st = np.zeros(5, np.int64)
     st[1] = 0xFFFFFFFF
     st[3] = 1
-    for g in gaps:
-        _encode_uint(st, out, models, 0, g)
-    for i in range(values_u.shape[0]):
-        for c in range(values_u.shape[1]):
-            _encode_uint(st, out, models, 1 + c, values_u[i, c])
+    for i in range(values.shape[0]):
+        _encode_uint(st, out, models, banks[i], values[i])
     # Any code in [low, low + range) decodes the same; the one with the most trailing
-    # zero bits ends the stream in zero bytes, which `encode_level` drops.
+    # zero bits ends the stream in zero bytes, which `encode_stream` drops.
     for k in range(32, -1, -1):
         v = ((st[0] + st[1] - 1) >> k) << k
         if v >= st[0]:
@@ -107,17 +109,17 @@ def _encode_level(gaps, values_u, models, out):
     return st[4]
 
 
-def encode_level(gaps, values_u, models):
-    """Range-coded bytes of one level: ``gaps``, then ``values_u`` (n, channels) point by
-    point; ``models`` are updated in place."""
-    gaps = np.asarray(gaps, np.int64)
-    values_u = np.asarray(values_u, np.int64)
-    if (len(gaps) and gaps.max() >= 1 << (MAX_K - 2)) or (
-            values_u.size and values_u.max() >= 1 << (MAX_K - 2)):
-        raise ValueError("level values out of the codable range")
-    # each bit costs at most 12 bits of output; generous room, trimmed after
-    out = np.zeros(16 + 12 * (len(gaps) + values_u.size) * 2 * MAX_K // 8, np.uint8)
-    end = _encode_level(gaps, values_u, models, out)
+def encode_stream(banks, values, channels):
+    """Range-coded bytes of the tokens ``values`` (non-negative integers), each coded
+    with the models of bank ``banks[i]``, from fresh models."""
+    banks = np.asarray(banks, np.int64)
+    values = np.asarray(values, np.int64)
+    if values.size and (values.min() < 0 or values.max() >= MAX_TOKEN):
+        raise ValueError(f"token out of the codable range 0..{MAX_TOKEN - 1}")
+    # each binary decision costs at most 12 bits of output (p >= 2**-12 after adaptation)
+    decisions = 2 * np.frexp(values.astype(np.float64) + 1)[1].sum() if values.size else 0
+    out = np.zeros(16 + int(decisions) * 12 // 8, np.uint8)
+    end = _encode_tokens(banks, values, new_models(channels), out)
     # Decoders read bytes past the end as 0, up to READ_AHEAD of them.
     trimmed = end
     while trimmed > end - READ_AHEAD and out[trimmed - 1] == 0:
@@ -155,44 +157,114 @@ def _decode_bit(st, data, models, bank, i):
 
 
 @jit
-def _decode_uint(st, data, models, bank):
+def _decode_uint(st, data, models, bank, log):
+    """Exp-Golomb integer from ``bank``, or -1 for a unary run of ``MAX_UNARY`` ones.
+
+    Every model update is logged in ``log`` (flat model index, old probability), so
+    that a point that turns out to need bytes not yet received can be undone."""
     k = 0
-    while _decode_bit(st, data, models, bank, k):
+    while _decode_logged(st, data, models, bank, k, log):
         k += 1
-        if k >= MAX_K - 2:
+        if k >= MAX_UNARY:
             return -1
     v = np.int64(1)
     for j in range(k - 1, -1, -1):
-        v = (v << 1) | _decode_bit(st, data, models, bank, MAX_K + k * MAX_K + j)
+        v = (v << 1) | _decode_logged(st, data, models, bank, MAX_K + k * MAX_K + j, log)
     return v - 1
 
 
 @jit
-def _decode_level(data, models, n_gaps, channels, limit, gaps, values_u):
-    st = np.zeros(3, np.int64)
-    st[1] = 0xFFFFFFFF
+def _decode_logged(st, data, models, bank, i, log):
+    n = log[0, 0] + 1
+    log[n, 0] = bank * BANK + i
+    log[n, 1] = models[bank, i]
+    log[0, 0] = n
+    return _decode_bit(st, data, models, bank, i)
+
+
+@jit
+def _undo(st, saved, models, log):
+    for j in range(log[0, 0], 0, -1):
+        models[log[j, 0] // BANK, log[j, 0] % BANK] = log[j, 1]
+    st[:] = saved
+
+
+@jit
+def _decode_points(data, avail, st, models, with_gaps, limit, gaps, values, log):
+    """Decode up to ``len(values)`` points (a gap if ``with_gaps``, then a value per
+    channel) from the decoder state ``st`` (code, range, bytes read).
+
+    Returns ``(count, status)``: the points decoded whose bytes all lie in the first
+    ``avail``, and why decoding stopped there: `DONE`, `NEED_BYTES` (the next point
+    needs more bytes; the state is as before it), `BAD_POSITION` or `BAD_VALUE`.
+    """
+    saved = np.empty(3, np.int64)
+    for n in range(values.shape[0]):
+        saved[:] = st
+        log[0, 0] = 0
+        status = DONE
+        if with_gaps:
+            gaps[n] = _decode_uint(st, data, models, 0, log)
+            if gaps[n] < 0:
+                status = BAD_VALUE
+            elif gaps[n] >= limit:
+                status = BAD_POSITION
+        for c in range(values.shape[1]):
+            if status != DONE:
+                break
+            values[n, c] = _decode_uint(st, data, models, 1 + c, log)
+            if values[n, c] < 0:
+                status = BAD_VALUE
+        # decisions made on received bytes are exact, so are the errors they find
+        if st[2] > avail:
+            _undo(st, saved, models, log)
+            return n, NEED_BYTES
+        if status != DONE:
+            return n, status
+    return values.shape[0], DONE
+
+
+class StreamDecoder:
+    """Range decoder over a stream that arrives in pieces (section 4 and 6 of the spec).
+
+    `points` decodes the points whose bytes have all arrived; the models and the coder
+    state carry over from call to call.
+    """
+
+    def __init__(self, channels):
+        self.channels = channels
+        self.models = new_models(channels)
+        self.state = np.array([0, 0xFFFFFFFF, 0], np.int64)
+        self._log = np.zeros((2 + (1 + channels) * 2 * MAX_K, 2), np.int64)
+        self._started = False
+
+    @property
+    def bytes_read(self):
+        """``P``: bytes the range decoder has read, its first five included."""
+        return int(self.state[2])
+
+    def points(self, data, complete, n, with_gaps, limit):
+        """Up to ``n`` points from the stream bytes ``data`` received so far.
+
+        ``complete``: ``data`` is the whole stream (missing bytes then read as 0).
+        Returns ``(gaps, values_u, status)``; gaps and values hold the points decoded.
+        """
+        data = np.frombuffer(data, np.uint8)
+        avail = np.iinfo(np.int64).max if complete else len(data)
+        if not self._started:
+            if not complete and len(data) < 5:
+                return np.empty(0, np.int64), np.empty((0, self.channels), np.int64),                     NEED_BYTES
+            _start(self.state, data)
+            self._started = True
+        gaps = np.zeros(n, np.int64)
+        values = np.empty((n, self.channels), np.int64)
+        count, status = _decode_points(data, avail, self.state, self.models, with_gaps,
+                                       limit, gaps, values, self._log)
+        return gaps[:count if with_gaps else 0], values[:count], status
+
+
+@jit
+def _start(st, data):
+    st[0], st[1], st[2] = 0, 0xFFFFFFFF, 0
     for _ in range(5):
         st[0] = ((st[0] << 8) | _next_byte(st, data)) & 0xFFFFFFFF
-    for i in range(n_gaps):
-        gaps[i] = _decode_uint(st, data, models, 0)
-        if gaps[i] < 0 or gaps[i] >= limit:
-            return False
-    for i in range(values_u.shape[0]):
-        for c in range(channels):
-            values_u[i, c] = _decode_uint(st, data, models, 1 + c)
-            if values_u[i, c] < 0:
-                return False
-    # the coder reads READ_AHEAD bytes ahead of what it decodes; more ran off the end
-    return st[2] <= data.shape[0] + READ_AHEAD
-
-
-def decode_level(data, models, n_gaps, n_values, channels, limit):
-    """Inverse of `encode_level`: ``(gaps, values_u)``, or None if the data is corrupt.
-
-    ``limit`` bounds each gap (the number of grid positions).
-    """
-    gaps = np.empty(n_gaps, np.int64)
-    values_u = np.empty((n_values, channels), np.int64)
-    ok = _decode_level(np.frombuffer(data, np.uint8), models, n_gaps, channels, limit, gaps,
-                       values_u)
-    return (gaps, values_u) if ok else None

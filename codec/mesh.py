@@ -11,17 +11,44 @@ from .format import corners
 
 
 class ProgressiveMesh:
-    """Points and integer values of a ``width x height`` image with ``channels``."""
+    """Points and integer values of a ``width x height`` image with ``channels``.
 
-    def __init__(self, width, height, channels, capacity):
+    Storage grows with the points added (never sized from a count read in a file).
+    """
+
+    def __init__(self, width, height, channels, capacity=16):
         self.width, self.height, self.channels = width, height, channels
         self.line = width == 1 or height == 1
-        self.values = np.zeros((max(capacity, 4), channels), np.int64)
-        self.xy = np.zeros((max(capacity, 4), 2), np.int64)
+        capacity = max(int(capacity), 4)
+        self.values = np.zeros((capacity, channels), np.int64)
+        self.xy = np.zeros((capacity, 2), np.int64)
         self.n = 0
         if not self.line:
             self.mesh = delaunay.empty_mesh(capacity)
             delaunay.init_rectangle(self.mesh, width, height)
+
+    def _reserve(self, k):
+        """Room for ``k`` more points: capacity doubles, so growth costs O(1) a point."""
+        need = self.n + k
+        if need <= len(self.xy):
+            return
+        capacity = max(need, 2 * len(self.xy))
+        for name in ("xy", "values"):
+            old = getattr(self, name)
+            new = np.zeros((capacity, old.shape[1]), np.int64)
+            new[:self.n] = old[:self.n]
+            setattr(self, name, new)
+        if not self.line:
+            self.mesh = delaunay.grow_mesh(self.mesh, capacity)
+
+    def _copy(self, room):
+        """An independent copy with room for ``room`` more points."""
+        other = ProgressiveMesh(self.width, self.height, self.channels, self.n + room)
+        other.xy[:self.n], other.values[:self.n] = self.xy[:self.n], self.values[:self.n]
+        other.n = self.n
+        if not self.line:
+            other.mesh = delaunay.grow_mesh(self.mesh, self.n + room)
+        return other
 
     def predict(self, xy):
         """Values the current mesh draws at ``xy``; zeros before the corners arrive."""
@@ -29,12 +56,10 @@ class ProgressiveMesh:
         if self.n == 0:
             return np.zeros((len(xy), self.channels), np.int64)
         if self.line:
-            axis = 0 if self.height == 1 else 1
             if self.n == 1:
                 return np.repeat(self.values[:1], len(xy), axis=0)
-            pos = self.xy[:self.n, axis]
-            order = np.argsort(pos, kind="stable")
-            return raster.line_values_at(pos[order], self.values[:self.n][order], xy[:, axis])
+            pos, values = self._line()
+            return raster.line_values_at(pos, values, xy[:, self._axis])
         return raster.plane_values_at(self.mesh, self.values[:self.n], xy)
 
     def add(self, xy, values):
@@ -43,22 +68,21 @@ class ProgressiveMesh:
         Raises ``ValueError`` for repeated or misplaced points.
         """
         xy = np.asarray(xy, np.int64).reshape(-1, 2)
+        values = np.asarray(values, np.int64).reshape(-1, self.channels)
         k = len(xy)
-        if self.n + k > len(self.xy):
-            raise ValueError("more points than the mesh was sized for")
+        self._reserve(k)
         if self.n == 0:
-            expected = {tuple(p) for p in corners(self.width, self.height)}
-            if {tuple(p) for p in xy} != expected or k != len(expected):
+            expected = corners(self.width, self.height)
+            order = np.argsort([expected.index(tuple(p)) if tuple(p) in expected else -1
+                                for p in xy], kind="stable")
+            xy, values = xy[order], values[order]
+            if [tuple(p) for p in xy] != expected:
                 raise ValueError("the first level must be the image corners")
         elif not self.line:
             delaunay.add_points(self.mesh, xy)
         elif len(np.unique(np.concatenate([self.positions(), xy[:, self._axis]]))) != \
                 self.n + k:
             raise ValueError("duplicate point")
-        if self.n == 0 and not self.line:
-            # corners are already in the Delaunay mesh, in corner order
-            order = [corners(self.width, self.height).index(tuple(p)) for p in xy]
-            xy, values = xy[np.argsort(order)], np.asarray(values)[np.argsort(order)]
         self.xy[self.n:self.n + k] = xy
         self.values[self.n:self.n + k] = values
         self.n += k
@@ -70,8 +94,22 @@ class ProgressiveMesh:
     def positions(self):
         return self.xy[:self.n, self._axis]
 
-    def draw(self):
-        """The coded image the points draw, int64 (height, width, channels)."""
+    def _line(self):
+        """Positions along the line and their values, sorted."""
+        pos = self.positions()
+        order = np.argsort(pos, kind="stable")
+        return pos[order], self.values[:self.n][order]
+
+    def draw(self, extra_xy=None, extra_values=None):
+        """The coded image the points draw, int64 (height, width, channels).
+
+        ``extra_xy`` and ``extra_values`` are drawn too without being kept (the part of
+        a level received so far); raises ``ValueError`` if one repeats a point.
+        """
+        if extra_xy is not None and len(extra_xy):
+            other = self._copy(len(extra_xy))
+            other.add(extra_xy, extra_values)
+            return other.draw()
         if self.line:
             return raster.rasterize_line(self.xy[:self.n], self.values[:self.n], self.width,
                                          self.height)

@@ -16,10 +16,9 @@ and ``e**2`` its square. Readings (see ``format_spec/tri-format.md``):
 import numpy as np
 
 from ._jit import jit_inline, jit_noalloc
+from .format import METRICS
 from .raster import pixel_step
 
-METRICS = ("MAE", "AVS", "SVS", "LMAE", "LAVS", "MAEA", "MAES", "AVSS", "SVSAS", "JC",
-           "CZD", "SVSAM")
 MAE, AVS, SVS, LMAE, LAVS, MAEA, MAES, AVSS, SVSAS, JC, CZD, SVSAM = range(len(METRICS))
 
 # Layout of a triangle's statistics vector; per-channel error sums start at SUM.

@@ -132,40 +132,44 @@ def encode_points(img, points, values, step):
     return encoder.write(points, values, header)
 
 
-def chunk_ends(data):
-    """Byte offsets just after each chunk."""
-    pos, ends = len(fmt.SIGNATURE), []
-    while pos < len(data):
-        _, _, pos = fmt.read_chunk(data, pos)
-        ends.append(pos)
-    return ends
-
-
-def test_truncated_file_decodes_complete_levels_with_a_warning():
+def test_truncated_file_decodes_what_it_holds_with_a_warning():
     img = load_png("moon-64.png")
     data = codec.encode(img, points=400)
-    cut = chunk_ends(data)[3]  # IHDR and levels 0-2
-    with pytest.warns(codec.TruncatedFileWarning):
-        partial = codec.decode(data[:cut + 5])
-    np.testing.assert_array_equal(partial, codec.decode(data, level=2))
+    cut = len(data) // 2
+    with pytest.warns(codec.TruncatedFileWarning, match="truncated"):
+        partial = codec.decode(data[:cut])
+    dec = codec.Decoder(draw=False)
+    dec.feed(data[:cut])
+    assert 4 < dec.points_done < 400
+    # the picture of a prefix is that of a file holding exactly the points it decoded
+    points, values, _ = dec.mesh()
+    header = fmt.Header(64, 64, 1, img.dtype, 0, 0, 1.0, 0.0, [4, len(points) - 4])
+    np.testing.assert_array_equal(partial, codec.decode(encoder.write(points, values, header)))
     with pytest.raises(codec.TriFormatError, match="truncated"):
-        codec.decode(data[:cut + 5], strict=True)
+        codec.decode(data[:cut], strict=True)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         codec.decode(data)  # a whole file gives no warning
 
 
-def test_streaming_decoder_yields_one_image_per_level():
+def test_streaming_decoder_draws_at_most_one_picture_per_feed():
     img = smooth(50, 60)
     data = codec.encode(img, points=500)
-    n_levels = len(codec.read_info(data)["levels"])
     dec = codec.Decoder()
-    images = []
+    pictures, points = [], []
     for i in range(0, len(data), 37):
-        images += dec.feed(data[i:i + 37])
-    assert len(images) == n_levels and dec.complete
-    for k, image in enumerate(images):
-        np.testing.assert_array_equal(image, codec.decode(data, level=k))
+        picture = dec.feed(data[i:i + 37])
+        if picture is not None:
+            pictures.append(picture)
+            points.append(dec.points_done)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", codec.TruncatedFileWarning)
+                np.testing.assert_array_equal(picture, codec.decode(data[:i + 37]))
+    assert dec.complete and points[-1] == 500 and len(pictures) > len(data) // 37 - 3
+    assert points == sorted(points)
+    np.testing.assert_array_equal(pictures[-1], codec.decode(data))
+    whole = codec.Decoder()
+    assert whole.feed(data) is not None  # a whole file at once: one picture
 
 
 def test_bytes_budget_gives_the_largest_file_that_fits():
@@ -214,31 +218,24 @@ def test_progressive_levels_grow_geometrically():
     assert encoder.level_sizes(4, 4) == [4]
     assert encoder.level_sizes(2, 2) == [2]
     assert encoder.level_sizes(9, 4) == [4, 5]  # too few points for a second level
-    assert encoder.level_sizes(2621, 4) == [4, 37, 287, 2293]  # ends 2621/8**k
-    assert encoder.level_sizes(840, 4) == [4, 101, 735]  # 840/64 - 4 < 16: no third level
+    assert encoder.level_sizes(2621, 4, growth=8.0) == [4, 37, 287, 2293]  # ends 2621/8**k
+    assert encoder.level_sizes(840, 4, growth=8.0) == [4, 101, 735]  # 840/64 - 4 < 16
+    assert encoder.level_sizes(2621, 4, most=1) == [4, 2617]
+    assert len(encoder.level_sizes(2621, 4, growth=2.0, most=3)) == 4
     sizes = encoder.level_sizes(2621, 4, growth=2.0)
     assert sum(sizes) == 2621 and sizes[-1] == 2621 - 1310 and sizes[1] >= 16
     ends = np.cumsum(sizes)
     assert np.allclose(ends[2:] / ends[1:-1], 2.0, rtol=0.03)
 
 
-def test_levels_end_in_dropped_zero_bytes_and_still_decode():
-    rng = np.random.default_rng(3)
-    trimmed = 0
-    for _ in range(300):
-        gaps = rng.geometric(rng.choice([0.02, 0.3, 0.9]), int(rng.integers(0, 40))) - 1
-        values = rng.geometric(rng.choice([0.01, 0.2, 0.7]), (int(rng.integers(0, 40)), 3)) - 1
-        data = entropy.encode_level(gaps, values, entropy.new_models(3))
-        models = entropy.new_models(3)
-        decoded = entropy.decode_level(data, models, len(gaps), len(values), 3, 1 << 40)
-        assert decoded is not None
-        assert (decoded[0] == gaps).all() and (decoded[1] == values).all()
-        padded = entropy.decode_level(data + bytes(entropy.READ_AHEAD), entropy.new_models(3),
-                                      len(gaps), len(values), 3, 1 << 40)
-        assert (padded[1] == values).all()  # the dropped bytes were zeros
-        trimmed += data[-1:] != b"\0"
-    # the flush ends in zero bytes and they are dropped (up to entropy.READ_AHEAD of them)
-    assert trimmed >= 290
+def test_single_level_files():
+    img = load_png("moon-64.png")
+    one = codec.encode(img, points=300, levels=1)
+    assert codec.read_info(one)["levels"] == [4, 296]
+    assert len(codec.read_info(codec.encode(img, points=300))["levels"]) > 2
+    for bad in (0, 1.5, 256):
+        with pytest.raises(ValueError, match="levels"):
+            codec.encode(img, points=300, levels=bad)
 
 
 @pytest.mark.parametrize("shape", [(1, 1), (1, 40), (40, 1), (2, 2), (3, 1)])
@@ -277,52 +274,6 @@ def test_bad_arguments_raise_value_errors():
     for effort in (-1, 1.5, None, "x"):
         with pytest.raises(ValueError, match="effort"):
             codec.encode(img, effort=effort)
-
-
-def test_header_validation_names_the_problem():
-    good = fmt.Header(10, 10, 1, np.dtype(np.uint8), 0, 0, 1.0, 0.0, [4, 6])
-    fmt.Header.unpack(good.pack())
-    cases = {
-        "size": fmt.Header(0, 10, 1, np.dtype(np.uint8), 0, 0, 1.0, 0.0, [4]),
-        "exceeds": fmt.Header(16384, 16384, 1, np.dtype(np.uint8), 0, 0, 1.0, 0.0, [4]),
-        "channel": fmt.Header(10, 10, 9, np.dtype(np.uint8), 0, 0, 1.0, 0.0, [4]),
-        "step": fmt.Header(10, 10, 1, np.dtype(np.uint8), 0, 0, -1.0, 0.0, [4]),
-        "corners": fmt.Header(10, 10, 1, np.dtype(np.uint8), 0, 0, 1.0, 0.0, [3, 7]),
-        "possible positions": fmt.Header(3, 3, 1, np.dtype(np.uint8), 0, 0, 1.0, 0.0, [4, 6]),
-        "grid 0": fmt.Header(10, 10, 1, np.dtype(np.uint8), 0, 0, 1.0, 0.0, [4], 0),
-        "only 29": fmt.Header(10, 10, 1, np.dtype(np.uint8), 0, 0, 1.0, 0.0, [4, 26], 2),
-        "YCoCg": fmt.Header(10, 10, 1, np.dtype(np.uint8), 1, 0, 1.0, 0.0, [4]),
-    }
-    for needle, header in cases.items():
-        with pytest.raises(fmt.TriFormatError, match=needle):
-            fmt.Header.unpack(header.pack())
-    bad_version = bytearray(good.pack())
-    bad_version[0] = 9
-    with pytest.raises(fmt.TriFormatError, match="version 9"):
-        fmt.Header.unpack(bytes(bad_version))
-
-
-def test_corrupt_files_raise_tri_format_error():
-    data = bytearray(codec.encode(smooth(30, 30), points=60))
-    with pytest.raises(codec.TriFormatError, match="signature"):
-        codec.decode(b"\x89PNG\r\n\x1a\n" + bytes(data[8:]))
-    flipped = bytearray(data)
-    flipped[40] ^= 0x10
-    with pytest.raises(codec.TriFormatError, match="CRC"):
-        codec.decode(bytes(flipped))
-    with pytest.raises(codec.TriFormatError):
-        codec.decode(bytes(data[:10]))
-    assert isinstance(codec.TriFormatError("x"), ValueError)
-
-
-def test_hostile_counts_are_refused_before_allocating():
-    header = fmt.Header(16000, 16000, 1, np.dtype(np.uint8), 0, 0, 1.0, 0.0, [4])
-    big = fmt.SIGNATURE + fmt.pack_chunk(fmt.CHUNK_HEADER, header.pack())
-    with pytest.raises(codec.TriFormatError, match="exceeds"):
-        codec.decode(big)
-    header = fmt.Header(100, 100, 1, np.dtype(np.uint8), 0, 0, 1.0, 0.0, [4, 1 << 30])
-    with pytest.raises(codec.TriFormatError, match="points for only"):
-        codec.decode(fmt.SIGNATURE + fmt.pack_chunk(fmt.CHUNK_HEADER, header.pack()))
 
 
 def test_prediction_mesh_matches_the_decoded_picture():

@@ -1,8 +1,8 @@
 #!/usr/bin/env python3
 """Mutation fuzzer for the .tri decoder: every input must decode or raise TriFormatError.
 
-Mutations: truncation, bit flips (with the chunk CRC repaired half of the time so the
-damage reaches the level parser), random bytes, chunks inserted, removed or duplicated.
+Mutations: truncation, bit flips (with both CRCs repaired half of the time so the damage
+reaches the header and stream parsers), random bytes, spans removed or duplicated.
 The tests run a short fixed-seed pass; run a long one with, for example,
 ``python tools/fuzz.py --iterations 20000 --seed 7``.
 """
@@ -34,29 +34,20 @@ def sample_files():
             codec.encode(np.array([[7]], np.uint8))]
 
 
-def chunks(data):
-    pos, out = len(fmt.SIGNATURE), []
-    while pos < len(data):
-        chunk = fmt.read_chunk(data, pos)
-        if chunk is None:
-            break
-        out.append((pos, chunk[2]))
-        pos = chunk[2]
-    return out
-
-
 def repair_crcs(data):
-    """Recompute every chunk CRC so that payload damage gets past the CRC check."""
+    """Recompute the header and stream CRCs, so that damage gets past them."""
+    try:
+        scanned = fmt.scan_layout(data)
+    except fmt.TriFormatError:
+        scanned = None
+    if scanned is None:
+        return data
+    _, crc_at, length = scanned
     data = bytearray(data)
-    pos = len(fmt.SIGNATURE)
-    while pos + 8 <= len(data):
-        length = int.from_bytes(data[pos:pos + 4], "big")
-        end = pos + 8 + length
-        if end + 4 > len(data):
-            break
-        crc = zlib.crc32(bytes(data[pos + 8:end]), zlib.crc32(bytes(data[pos + 4:pos + 8])))
-        data[end:end + 4] = crc.to_bytes(4, "big")
-        pos = end + 4
+    data[crc_at:crc_at + 4] = zlib.crc32(bytes(data[:crc_at])).to_bytes(4, "big")
+    start, stop = crc_at + 4, crc_at + 4 + length
+    if stop + 4 <= len(data):
+        data[stop:stop + 4] = zlib.crc32(bytes(data[start:stop])).to_bytes(4, "big")
     return bytes(data)
 
 
@@ -75,13 +66,10 @@ def mutate(data, rng):
         i = rng.integers(len(buf))
         buf[i:i + 4] = rng.integers(0, 256, 4, dtype=np.uint8).tobytes()
         return repair_crcs(bytes(buf))
-    spans = chunks(data)
-    a, b = spans[rng.integers(len(spans))]
-    if kind == 4:  # drop or duplicate a chunk
-        return data[:a] + data[b:] if rng.integers(2) else data[:b] + data[a:b] + data[b:]
-    junk = bytes(rng.integers(0, 256, rng.integers(0, 40), dtype=np.uint8))
-    kind_bytes = [b"LEVL", b"IHDR", b"IEND", b"zzzz", b"ABCD"][rng.integers(5)]
-    return data[:a] + fmt.pack_chunk(kind_bytes, junk) + data[a:]
+    a, b = sorted(rng.integers(0, len(data), 2))
+    if kind == 4:  # drop a span
+        return repair_crcs(data[:a] + data[b:])
+    return repair_crcs(data[:b] + data[a:b] + data[b:])  # duplicate a span
 
 
 def run(iterations, seed, slow=2.0):
