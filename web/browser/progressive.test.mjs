@@ -61,7 +61,7 @@ function readElement(page) {
 }
 
 for (const name of FILES) {
-  test(`${name}: the canvas after each stop is the reference picture of that prefix`, async () => {
+  test(`${name}: the canvas after each stop is the reference picture of that prefix`, { timeout: 120000 }, async () => {
     const file = path.join(ROOT, name);
     const bytes = readFileSync(file);
     const stops = stopsFor(bytes);
@@ -113,7 +113,7 @@ for (const name of FILES) {
   });
 }
 
-test('an element with its own size paints the picture scaled to it', async () => {
+test('an element with its own size paints the picture scaled to it', { timeout: 60000 }, async () => {
   const { page } = session;
   gate.name = null;
   const painted = await page.evaluate(async (src) => {
@@ -121,7 +121,10 @@ test('an element with its own size paints the picture scaled to it', async () =>
     const el = document.createElement('tri-img');
     el.style.width = '200px';
     el.style.height = '150px';
-    const loaded = new Promise((r) => el.addEventListener('load', r));
+    const loaded = new Promise((resolve, reject) => {
+      el.addEventListener('load', resolve);
+      el.addEventListener('error', (e) => reject(new Error(String(e.detail.error))));
+    });
     el.src = src;
     document.body.append(el);
     await loaded;
