@@ -48,7 +48,9 @@ class Run:
         self.peer = bc.DownscalePeer(item, factors)
         self.jpeg = bc.jpeg_encode(item.raster, JPEG_QUALITY, progressive=True)
         self.tri = codec.encode(item.array, max_bytes=len(self.jpeg))
-        self._whole = {}
+        # the largest file that fits len(jpeg) bytes is the one that fits len(tri)
+        self._whole = {(len(self.tri), ()): (len(self.tri), self.shown(
+            bc.quiet_decode(self.tri), ssim=True))}
 
     def shown(self, picture, ssim=False):
         """Quality of what a viewer shows: mid-gray when nothing could be decoded."""
@@ -240,7 +242,8 @@ def levels_table(results):
 
 
 def targets(results):
-    """Issue 10's targets against this run's measurements: (target, measured, met)."""
+    """Issue 10's targets against this run's measurements: (target, measured, met), met
+    None for a figure to report rather than a target."""
     out = []
     gaps = [(w - p, r["item"].name, k) for r in results for k, _, p, w in r["prefixes"]["gaps"]]
     worst = max(gaps)
@@ -282,9 +285,9 @@ def targets(results):
         gains = [s["psnr"] - p["psnr"] for r in results for _, _, (_, p), (_, s) in r["levels"]]
         out.append((f"report the `levels=1` gain at {LEVEL_RATES[0]}-{LEVEL_RATES[-1]} bpp",
                     f"{min(gains):+.2f} to {max(gains):+.2f} dB (mean {np.mean(gains):+.2f})",
-                    True))
+                    None))
     else:
-        out.append(("report the `levels=1` gain", "not measured (no `levels` option)", False))
+        out.append(("report the `levels=1` gain", "not measured (no `levels` option)", None))
     return out
 
 
@@ -316,7 +319,8 @@ def plot(results, path):
 
 def report(results, factors, command, seconds):
     tgt = bc.md_table(["target (issue 10)", "measured", "met"],
-                      [[t, m, "yes" if ok else "**no**"] for t, m, ok in targets(results)])
+                      [[t, m, {True: "yes", False: "**no**", None: "(figure)"}[ok]]
+                       for t, m, ok in targets(results)])
     names = ", ".join(f"{r['item'].name} ({r['item'].size}: .tri {r['tri_bytes']} B, "
                       f"progressive JPEG q{JPEG_QUALITY} {r['jpeg_bytes']} B)"
                       for r in results)
