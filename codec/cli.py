@@ -78,7 +78,7 @@ def _encode_file(src, dst, options, show_progress):
               help="Passes moving the points to better pixels: slower, sharper (0: none).")
 @click.option("--levels", type=click.IntRange(1, 255),
               help="Most levels after the corners (1: one level, the best non-progressive "
-                   "file) [default: levels growing 2x].")
+                   "file) [default: levels growing 8x].")
 @click.option("-j", "--jobs", type=click.IntRange(min=1), default=1, show_default=True,
               help="Processes for several inputs.")
 @click.option("-q", "--quiet", is_flag=True, help="No progress bar and no summary.")
