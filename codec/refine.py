@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import delaunay, metrics, raster
+from .quantize import default_peak
 from ._jit import jit_inline, jit_noalloc
 
 State = namedtuple("State", "image curv values cand score maxabs sse heap heap_pos eheap "
@@ -296,8 +297,16 @@ class Refinement:
 _COMPACT_TYPES = (np.uint8, np.int16, np.int32)
 
 
-def _image3(image):
-    """The image as a C-contiguous (h, w, channels) array the kernels read, validated."""
+def image3(image):
+    """The image as a C-contiguous (h, w, channels) array the kernels read, validated:
+    integral values in the smallest of `_COMPACT_TYPES` that holds them, else float64.
+
+    Raises
+    ------
+    ValueError
+        For a shape other than (h, w) or (h, w, channels), an empty image, NaN or
+        infinite values, values beyond +-2**31 or an unsupported dtype.
+    """
     arr = np.asarray(image)
     if arr.ndim == 2:
         arr = arr[:, :, None]
@@ -350,7 +359,7 @@ class Refiner:
     """Resumable refinement of one image; see `refine` for the parameters."""
 
     def __init__(self, image, metric="SVS", grid=1):
-        self.image = _image3(image)
+        self.image = image3(image)
         self.metric = metrics.metric_id(metric)
         if int(grid) != grid or grid < 1:
             raise ValueError(f"grid must be a positive integer, got {grid}")
@@ -462,17 +471,6 @@ class Refiner:
         return Refinement(delaunay.mesh_points(self.mesh), self.state.values[:n].copy(),
                           delaunay.mesh_triangles(self.mesh), float(self.state.totals[0]),
                           float(self.state.maxabs[:m].max()))
-
-
-def default_peak(dtype, image):
-    """PSNR peak: 255 or 65535 for 8/16-bit data, the data range otherwise."""
-    dtype = np.dtype(dtype)
-    if dtype == np.uint8:
-        return 255.0
-    if dtype == np.uint16:
-        return 65535.0
-    arr = np.asarray(image)
-    return float(arr.max() - arr.min()) or 1.0
 
 
 def refine(image, metric="SVS", *, points=None, density=None, rmse=None, psnr=None,

@@ -23,7 +23,7 @@ from collections import namedtuple
 
 import numpy as np
 
-from . import delaunay, fit
+from . import delaunay, fit, refine
 from ._jit import jit, jit_inline, jit_noalloc
 from .delaunay import init_rectangle, insert, insert_all, locate, orient2d
 from .raster import walk_next, walk_span, walk_start
@@ -34,31 +34,51 @@ MAX_REGION = 512  # largest triangle count of R
 MIN_GAIN = 1e-6   # a move must lower the squared error by more than this (float noise)
 
 
-@jit
-def _incidence(tri, m, n, start, items):
-    """CSR lists of the triangles of each vertex."""
-    start[:] = 0
-    for e in range(3 * m):
-        start[tri[e] + 1] += 1
-    for v in range(n):
-        start[v + 1] += start[v]
-    fill = start[:n].copy()
-    for e in range(3 * m):
-        v = tri[e]
-        items[fill[v]] = e // 3
-        fill[v] += 1
+@jit_noalloc
+def _star(mesh, vtri, u, out):
+    """The triangles around vertex ``u`` into ``out``, by turning around it through the
+    twin half-edges from its triangle ``vtri[u]`` (both ways on the hull); their count,
+    or -1 if ``out`` overflows."""
+    tri, half = mesh.tri, mesh.half
+    t0 = vtri[u]
+    e0 = 3 * t0
+    while tri[e0] != u:
+        e0 += 1
+    count, e = 0, e0
+    while True:  # counterclockwise: the twin of the half-edge ending at u
+        if count >= out.shape[0]:
+            return -1
+        t = e // 3
+        out[count] = t
+        count += 1
+        f = half[3 * t + (e + 2) % 3]
+        if f < 0:
+            break
+        if f // 3 == t0:
+            return count
+        e = f
+    f = half[e0]
+    while f >= 0:  # on the hull: clockwise from the start
+        if count >= out.shape[0]:
+            return -1
+        t = f // 3
+        out[count] = t
+        count += 1
+        f = half[3 * t + (f + 1) % 3]
+    return count
 
 
 @jit_noalloc
-def _tri_moments(x0, y0, x1, y1, x2, y2, sums, width, height, mom, g, ff):
+def _tri_moments(x0, y0, x1, y1, x2, y2, img, mom, g, ff):
     """Pixel sums of triangle ``(x0..y2)``: mom = [l0l0,l0l1,l0l2,l1l1,l1l2,l2l2],
     g[i, ch] = sum l_i f, ff[ch] = sum f^2 (owned pixels only).
 
-    The barycentrics are affine along a row, so each row's sums are closed forms in
-    its pixel count and its sums of f, x*f and f^2, read from the row prefix sums
-    ``sums`` (`_row_sums`): a row costs O(1), not O(pixels).
+    The barycentrics are affine along a row, so each row's sums are closed forms in its
+    pixel count and its sums of f, x*f and f^2: the pixels are read once, in order, from
+    the image itself (a compact integer array for integral images, which the cache holds
+    better than prefix sums would).
     """
-    channels = sums.shape[3]
+    height, width, channels = img.shape
     for i in range(6):
         mom[i] = 0.0
     for ch in range(channels):
@@ -94,43 +114,35 @@ def _tri_moments(x0, y0, x1, y1, x2, y2, sums, width, height, mom, g, ff):
         mom[4] += a1 * a2 * suu + (a1 * k2 + a2 * k1) * su + k1 * k2 * n
         mom[5] += a2 * a2 * suu + 2.0 * a2 * k2 * su + k2 * k2 * n
         for ch in range(channels):
-            sf = sums[0, y, hi + 1, ch] - sums[0, y, lo, ch]
-            suf = sums[1, y, hi + 1, ch] - sums[1, y, lo, ch] - lo * sf
+            sf, suf, sff = 0.0, 0.0, 0.0
+            for x in range(lo, hi + 1):
+                f = float(img[y, x, ch])
+                sf += f
+                suf += (x - lo) * f
+                sff += f * f
             g[0, ch] += a0 * suf + k0 * sf
             g[1, ch] += a1 * suf + k1 * sf
             g[2, ch] += a2 * suf + k2 * sf
-            ff[ch] += sums[2, y, hi + 1, ch] - sums[2, y, lo, ch]
-
-
-def _row_sums(img):
-    """Prefix sums along each row of f, x*f and f^2: shape (3, h, w + 1, channels)."""
-    height, width, channels = img.shape
-    x = np.arange(width, dtype=np.float64)[None, :, None]
-    sums = np.zeros((3, height, width + 1, channels))
-    np.cumsum(img, axis=1, out=sums[0, :, 1:])
-    np.cumsum(img * x, axis=1, out=sums[1, :, 1:])
-    np.cumsum(img * img, axis=1, out=sums[2, :, 1:])
-    return sums
+            ff[ch] += sff
 
 
 @jit_noalloc
-def _cached(tris, k, ctris, moved, lookup, gen):
-    """Index of triangle ``tris[k]`` among the region's triangles ``ctris`` (same cyclic
-    order), or -1.
+def _cached(sw, tris, k, moved, gen):
+    """Index of triangle ``tris[k]`` among the region's triangles ``sw.region`` (same
+    cyclic order), or -1.
 
-    ``lookup`` is ``(start, items, rstamp, rindex)``: the triangles of each vertex in the
-    sweep's mesh, and for its triangles ``rstamp == gen`` in the region at ``rindex``, so
-    only the few triangles around one vertex are compared. Triangles with the vertex
+    Only the triangles around one of its vertices are compared: a mesh triangle is in
+    the region when ``sw.rstamp == gen``, at ``sw.rindex``. Triangles with the vertex
     ``moved`` never match (their shape changed)."""
-    start, items, rstamp, rindex = lookup
     a, b, c = tris[k, 0], tris[k, 1], tris[k, 2]
     if a == moved or b == moved or c == moved:
         return -1
-    for q in range(start[a], start[a + 1]):
-        t = items[q]
-        if rstamp[t] != gen:
+    ctris = sw.region
+    for q in range(_star(sw.mesh, sw.vtri, a, sw.star2)):
+        t = sw.star2[q]
+        if sw.rstamp[t] != gen:
             continue
-        j = rindex[t]
+        j = sw.rindex[t]
         p, q2, r = ctris[j, 0], ctris[j, 1], ctris[j, 2]
         if ((a == p and b == q2 and c == r) or (a == q2 and b == r and c == p)
                 or (a == r and b == p and c == q2)):
@@ -138,17 +150,20 @@ def _cached(tris, k, ctris, moved, lookup, gen):
     return -1
 
 
-Sweep = namedtuple("Sweep", "px py vals sums occ grid offsets mesh stack start items stamp level "
-                             "rstamp rindex slot stale ring ring4 region cand lmap lmesh bmesh "
+Sweep = namedtuple("Sweep", "px py vals img occ grid offsets mesh stack vtri star star2 stamp "
+                             "level rstamp rindex rslot slot ring region cand best bnd twins lmap "
+                             "lmesh bmesh "
                              "lstack no_dirty no_flags A B X Xbest blk idx mom g ff cmom cg cff")
 """What one sweep works on (built by `_new_sweep`).
 
-The points ``px, py``, their values ``vals``, the pixel owners ``occ`` and the row sums
-``sums`` are the relocation's state; the rest is scratch: the sweep's triangulation
-``mesh`` with each vertex's triangles ``start, items`` (CSR), the visited vertex's rings
-(``ring``, with ``stamp``/``level`` per vertex) and region (``region``, ``rstamp``/
-``rindex`` per triangle, ``slot`` the free-vertex index of a vertex or -1), a candidate's
-triangles ``cand`` of the local meshes ``bmesh`` (the 3-ring without the vertex) and
+The points ``px, py``, their values ``vals`` and the pixel owners ``occ`` are the
+relocation's state, ``img`` the image; the rest is scratch: the sweep's triangulation
+``mesh``, kept current as vertices move, with a triangle of each vertex ``vtri`` (and
+``star, star2`` for the triangles around one), the visited vertex's rings (``ring``,
+with ``stamp``/``level`` per vertex) and region (``region``, its mesh triangles
+``rslot``, ``rstamp``/``rindex`` per mesh triangle, ``slot`` the free-vertex index of a
+vertex or -1, its boundary half-edges ``bnd``, the new triangles' twins ``twins``), a candidate's triangles ``cand`` (the
+best one's ``best``) of the local meshes ``bmesh`` (the 3-ring without the vertex) and
 ``lmesh`` (with the candidate; ``lmap``: local to global index), the normal equations
 ``A, B``, the solution ``X`` and best one ``Xbest``, one triangle's block ``blk`` of them and
 its vertices ``idx``, its pixel sums ``mom, g,
@@ -156,19 +171,22 @@ ff`` and the region's ``cmom, cg, cff``.
 """
 
 
-def _new_sweep(px, py, vals, sums, occ, grid, offsets):
-    n, channels = len(px), sums.shape[3]
+def _new_sweep(px, py, vals, img, occ, grid, offsets):
+    n, channels = len(px), img.shape[2]
     mesh = delaunay.empty_mesh(n)
     lmesh = delaunay.empty_mesh(MAX_LOCAL + 8)
     return Sweep(
-        px=px, py=py, vals=vals, sums=sums, occ=occ, grid=grid, offsets=offsets,
+        px=px, py=py, vals=vals, img=img, occ=occ, grid=grid, offsets=offsets,
         mesh=mesh, stack=delaunay.flip_stack(mesh),
-        start=np.zeros(n + 1, np.int64), items=np.empty(3 * len(mesh.tri), np.int64),
+        vtri=np.zeros(n, np.int64), star=np.empty(MAX_REGION, np.int64),
+        star2=np.empty(MAX_REGION, np.int64),
         stamp=np.zeros(n, np.int64), level=np.zeros(n, np.int64),
         rstamp=np.zeros(2 * n, np.int64), rindex=np.zeros(2 * n, np.int64),
-        slot=np.full(n, -1, np.int64), stale=np.zeros(n, np.bool_),
-        ring=np.empty(MAX_LOCAL, np.int64), ring4=np.empty(4 * MAX_LOCAL, np.int64),
+        rslot=np.empty(MAX_REGION, np.int64), slot=np.full(n, -1, np.int64),
+        ring=np.empty(MAX_LOCAL, np.int64),
         region=np.empty((MAX_REGION, 3), np.int64), cand=np.empty((MAX_REGION, 3), np.int64),
+        best=np.empty((MAX_REGION, 3), np.int64), bnd=np.empty((3 * MAX_REGION, 3), np.int64),
+        twins=np.empty(3 * MAX_REGION, np.int64),
         lmap=np.empty(MAX_LOCAL + 8, np.int64),
         lmesh=lmesh, bmesh=delaunay.empty_mesh(MAX_LOCAL + 8),
         lstack=delaunay.flip_stack(lmesh), no_dirty=np.empty(0, np.int64),
@@ -188,10 +206,9 @@ def _triangle_sums(sw, tris, k, store, moved, gen):
 
     ``store``: keep them in row k of ``sw.cmom, cg, cff``; otherwise reuse those of the
     region's triangle it equals (maybe rotated), if unchanged (`_cached`)."""
-    channels = sw.sums.shape[3]
+    channels = sw.img.shape[2]
     mom, g, ff = sw.mom, sw.g, sw.ff
-    lookup = (sw.start, sw.items, sw.rstamp, sw.rindex)
-    j = -1 if store else _cached(tris, k, sw.region, moved, lookup, gen)
+    j = -1 if store else _cached(sw, tris, k, moved, gen)
     if j >= 0:
         for i in range(6):
             mom[i] = sw.cmom[j, i]
@@ -202,8 +219,7 @@ def _triangle_sums(sw, tris, k, store, moved, gen):
         return j
     px, py = sw.px, sw.py
     a, b, c = tris[k, 0], tris[k, 1], tris[k, 2]
-    height, width = sw.sums.shape[1], sw.sums.shape[2] - 1
-    _tri_moments(px[a], py[a], px[b], py[b], px[c], py[c], sw.sums, width, height, mom, g, ff)
+    _tri_moments(px[a], py[a], px[b], py[b], px[c], py[c], sw.img, mom, g, ff)
     if store:
         for i in range(6):
             sw.cmom[k, i] = mom[i]
@@ -259,7 +275,7 @@ def _region_fit(sw, tris, ntri, nfree, store, moved, gen):
 
     ``store``: keep each triangle's pixel sums (the region's fit); otherwise reuse those
     of its triangles that are unchanged and do not have the vertex ``moved``."""
-    channels = sw.sums.shape[3]
+    channels = sw.img.shape[2]
     A, B, vals, slot, mom, g, ff = sw.A, sw.B, sw.vals, sw.slot, sw.mom, sw.g, sw.ff
     A[:nfree, :nfree] = 0.0
     B[:nfree, :] = 0.0
@@ -296,11 +312,11 @@ def _region_fit(sw, tris, ntri, nfree, store, moved, gen):
 
 
 @jit_noalloc
-def _rings(v, start, items, tri, stamp, gen, level, out, depth):
-    """Vertices within ``depth`` edges of ``v`` (BFS); out[:count], level[] per vertex.
-
-    ``stamp[u] == gen`` marks visited vertices. Returns count, or -1 if out overflows.
-    """
+def _rings(sw, v, gen, depth):
+    """Vertices within ``depth`` edges of ``v`` (BFS) into ``sw.ring``, their levels in
+    ``sw.level``; ``sw.stamp[u] == gen`` marks them. Returns their count, or -1 if there
+    are too many."""
+    out, stamp, level, tri = sw.ring, sw.stamp, sw.level, sw.mesh.tri
     out[0] = v
     stamp[v] = gen
     level[v] = 0
@@ -310,8 +326,11 @@ def _rings(v, start, items, tri, stamp, gen, level, out, depth):
         head += 1
         if level[u] >= depth:
             continue
-        for k in range(start[u], start[u + 1]):
-            t = items[k]
+        ntri = _star(sw.mesh, sw.vtri, u, sw.star)
+        if ntri < 0:
+            return -1
+        for k in range(ntri):
+            t = sw.star[k]
             for i in range(3):
                 w = tri[3 * t + i]
                 if stamp[w] != gen:
@@ -338,7 +357,7 @@ def _free_region(sw, cnt, gen):
     in ``sw.region``. Returns (free count, triangle count, twice R's area), the counts
     -1 if a limit is exceeded."""
     px, py, ring, level, slot = sw.px, sw.py, sw.ring, sw.level, sw.slot
-    tri, start, items, rstamp = sw.mesh.tri, sw.start, sw.items, sw.rstamp
+    tri, rstamp = sw.mesh.tri, sw.rstamp
     nfree = 0
     for k in range(cnt):
         if level[ring[k]] > 1:
@@ -351,14 +370,18 @@ def _free_region(sw, cnt, gen):
     area = 0
     for k in range(nfree):
         u = ring[k]
-        for q in range(start[u], start[u + 1]):
-            t = items[q]
+        ntri = _star(sw.mesh, sw.vtri, u, sw.star)
+        if ntri < 0:
+            return -1, -1, 0
+        for q in range(ntri):
+            t = sw.star[q]
             if rstamp[t] == gen:
                 continue
-            rstamp[t] = gen
-            sw.rindex[t] = nreg
             if nreg >= MAX_REGION:
                 return -1, -1, 0
+            rstamp[t] = gen
+            sw.rindex[t] = nreg
+            sw.rslot[nreg] = t
             a, b, c = tri[3 * t], tri[3 * t + 1], tri[3 * t + 2]
             sw.region[nreg, 0], sw.region[nreg, 1], sw.region[nreg, 2] = a, b, c
             area += orient2d(px[a], py[a], px[b], py[b], px[c], py[c])
@@ -440,11 +463,12 @@ def _local_triangles(sw, v, cx, cy, gen, area):
 @jit_noalloc
 def _best_move(sw, v, nfree, e_old, gen, area):
     """The candidate pixel of ``v`` that lowers the region's error most (by more than
-    `MIN_GAIN`), its refit free values in ``sw.Xbest``; (-1, -1) if none does."""
+    `MIN_GAIN`): ``(x, y, triangle count)``, its triangles over R in ``sw.best`` and the
+    refit free values in ``sw.Xbest``; x = -1 if none does."""
     width, height = sw.occ.shape[1], sw.occ.shape[0]
-    channels = sw.sums.shape[3]
+    channels = sw.img.shape[2]
     best_e = e_old - MIN_GAIN
-    best_x, best_y = -1, -1
+    best_x, best_y, best_n = -1, -1, 0
     ox, oy = sw.px[v], sw.py[v]
     grid, offsets = sw.grid, sw.offsets
     # candidates around the grid cell of v, so they are on the grid even if v is not
@@ -461,23 +485,68 @@ def _best_move(sw, v, nfree, e_old, gen, area):
         sw.px[v], sw.py[v] = ox, oy
         if e_new < best_e:
             best_e = e_new
-            best_x, best_y = cx, cy
+            best_x, best_y, best_n = cx, cy, ncand
             for i in range(nfree):
                 for ch in range(channels):
                     sw.Xbest[i, ch] = sw.X[i, ch]
-    return best_x, best_y
+            for k in range(ncand):
+                for i in range(3):
+                    sw.best[k, i] = sw.cand[k, i]
+    return best_x, best_y, best_n
 
 
 @jit_noalloc
-def _move(sw, v, cnt, x, y, gen):
-    """Move ``v`` to ``(x, y)``, set the refit values of it and its 1-ring, and mark the
-    vertices within 4 rings stale (all of them if there are too many to list)."""
-    c4 = _rings(v, sw.start, sw.items, sw.mesh.tri, sw.stamp, gen, sw.level, sw.ring4, 4)
-    if c4 < 0:
-        sw.stale[:] = True
-    else:
-        for k in range(c4):
-            sw.stale[sw.ring4[k]] = True
+def _replace_region(sw, nreg, gen):
+    """Put the triangles ``sw.best[:nreg]`` in the place of the region's (``sw.rslot``)
+    in the mesh, linked to each other and to the triangles around R; False (and the
+    mesh unchanged) unless each of their edges has a twin among them or is one of R's
+    boundary edges."""
+    tri, half, bnd = sw.mesh.tri, sw.mesh.half, sw.bnd
+    nb = 0
+    for k in range(nreg):  # R's boundary: half-edges a -> b whose twin is outside R
+        t = sw.rslot[k]
+        for i in range(3):
+            e = 3 * t + i
+            f = half[e]
+            if f < 0 or sw.rstamp[f // 3] != gen:
+                bnd[nb, 0], bnd[nb, 1], bnd[nb, 2] = tri[e], tri[3 * t + (i + 1) % 3], f
+                nb += 1
+    new, twins = sw.best, sw.twins
+    for k in range(nreg):  # every new half-edge's twin: new, or R's boundary's
+        for i in range(3):
+            a, b = new[k, i], new[k, (i + 1) % 3]
+            f = -2
+            for q in range(nreg):
+                for j in range(3):
+                    if new[q, j] == b and new[q, (j + 1) % 3] == a:
+                        f = 3 * sw.rslot[q] + j
+            for q in range(nb):
+                if f == -2 and bnd[q, 0] == a and bnd[q, 1] == b:
+                    f = bnd[q, 2]
+            if f == -2:
+                return False
+            twins[3 * k + i] = f
+    for k in range(nreg):
+        t = sw.rslot[k]
+        for i in range(3):
+            tri[3 * t + i] = new[k, i]
+            sw.vtri[new[k, i]] = t
+    for k in range(nreg):
+        for i in range(3):
+            e, f = 3 * sw.rslot[k] + i, twins[3 * k + i]
+            half[e] = f
+            if f >= 0:
+                half[f] = e
+    return True
+
+
+@jit_noalloc
+def _move(sw, v, cnt, x, y, nreg, gen):
+    """Move ``v`` to ``(x, y)`` with the mesh triangles ``sw.best[:nreg]`` over R, and
+    set the refit values of it and its 1-ring; False (nothing changed) if the new
+    triangles do not fit R's place."""
+    if not _replace_region(sw, nreg, gen):
+        return False
     sw.occ[sw.py[v], sw.px[v]] = -1
     sw.occ[y, x] = v
     sw.px[v], sw.py[v] = x, y
@@ -487,45 +556,41 @@ def _move(sw, v, cnt, x, y, gen):
         if s >= 0:
             for ch in range(sw.vals.shape[1]):
                 sw.vals[u, ch] = sw.Xbest[s, ch]
-
-
-@jit
-def _triangulate(sw, n):
-    """The sweep's mesh of the current points and each vertex's triangles; False if the
-    triangulation failed."""
-    mesh = sw.mesh
-    init_rectangle(mesh, sw.occ.shape[1], sw.occ.shape[0])
-    mesh.px[:n] = sw.px
-    mesh.py[:n] = sw.py
-    if insert_all(mesh, np.arange(4, n), sw.stack) != delaunay.OK:
-        return False
-    _incidence(mesh.tri, mesh.count[1], n, sw.start, sw.items)
     return True
 
 
 @jit
-def _sweep(sw, done):
-    """Visit, in index order, each vertex neither done nor near a move of this sweep.
+def _triangulate(sw, order):
+    """The mesh of the current points (inserted in ``order``, the corners' 4 first),
+    and a triangle of each vertex; False if the triangulation failed."""
+    mesh = sw.mesh
+    init_rectangle(mesh, sw.occ.shape[1], sw.occ.shape[0])
+    mesh.px[:] = sw.px
+    mesh.py[:] = sw.py
+    if insert_all(mesh, order, sw.stack) != delaunay.OK:
+        return False
+    for e in range(3 * mesh.count[1]):
+        sw.vtri[mesh.tri[e]] = e // 3
+    return True
 
-    The rings come from the Delaunay triangulation of the points at the start of the
-    sweep, so a kept move marks the vertices within 4 rings of it stale (their rings or
-    regions may have changed): they stay not done for the next sweep. Returns the number
-    of moves, or -1 if the triangulation failed.
+
+@jit
+def _sweep(sw, order):
+    """Visit every vertex but the corners once, in index order, and make its best move.
+
+    The mesh is triangulated once (points inserted in ``order``); a move replaces the
+    triangles over R in it, so every visit sees the current mesh and values. Returns the
+    number of moves, or -1 if the triangulation failed.
     """
-    n = sw.px.shape[0]
-    if not _triangulate(sw, n):
+    if not _triangulate(sw, order):
         return -1
     sw.stamp[:] = 0
     sw.rstamp[:] = 0
-    sw.stale[:] = False
     gen = 0
     moved = 0
-    for v in range(4, n):
-        if done[v] or sw.stale[v]:
-            continue
-        done[v] = True
+    for v in range(4, sw.px.shape[0]):
         gen += 1
-        cnt = _rings(v, sw.start, sw.items, sw.mesh.tri, sw.stamp, gen, sw.level, sw.ring, 3)
+        cnt = _rings(sw, v, gen, 3)
         if cnt < 0:
             continue
         nfree, nreg, area = _free_region(sw, cnt, gen)
@@ -533,11 +598,9 @@ def _sweep(sw, done):
             e_old = _region_fit(sw, sw.region, nreg, nfree, True, v, gen)
             # singular: no baseline to compare moves against
             if np.isfinite(e_old) and _base_mesh(sw, v, cnt):
-                x, y = _best_move(sw, v, nfree, e_old, gen, area)
-                if x >= 0:
+                x, y, ncand = _best_move(sw, v, nfree, e_old, gen, area)
+                if x >= 0 and ncand == nreg and _move(sw, v, cnt, x, y, nreg, gen):
                     moved += 1
-                    gen += 1
-                    _move(sw, v, cnt, x, y, gen)
         _release(sw.ring, cnt, sw.slot)
     return moved
 
@@ -572,7 +635,8 @@ def relocate(image, points, grid=1, passes=3, radius=1):
     Parameters
     ----------
     image : array_like, shape (h, w) or (h, w, channels)
-        The image in the coded value domain (as given to `fit.least_squares_fit`).
+        The image in the coded value domain (as given to `fit.least_squares_fit`),
+        values within +-2**31.
     points : array_like of int, shape (n, 2)
         Distinct ``(x, y)`` pixels in insertion order, the 4 image corners first in file
         order: (0, 0), (w - 1, 0), (0, h - 1), (w - 1, h - 1). One-row and one-column
@@ -597,12 +661,7 @@ def relocate(image, points, grid=1, passes=3, radius=1):
     ValueError
         For a malformed image or point set, or a bad ``grid``, ``passes`` or ``radius``.
     """
-    img = np.asarray(image, np.float64)
-    if img.ndim == 2:
-        img = img[:, :, None]
-    if img.ndim != 3 or 0 in img.shape:
-        raise ValueError(f"image must have shape (h, w) or (h, w, channels), not {img.shape}")
-    img = np.ascontiguousarray(img)
+    img = refine.image3(image)
     height, width = img.shape[:2]
     delaunay.check_size(width, height)
     pts = np.asarray(points)
@@ -631,19 +690,16 @@ def relocate(image, points, grid=1, passes=3, radius=1):
     if n == 4 or passes == 0 or radius == 0:
         return pts
 
-    sums = _row_sums(img)
-    vals = img[py, px]  # where the first fit starts; each pass refits from the last
-    sw = _new_sweep(px, py, vals, sums, occ, grid, _offsets(radius))
+    vals = img[py, px].astype(np.float64)  # the first fit's start; then the last fit
+    sw = _new_sweep(px, py, vals, img, occ, grid, _offsets(radius))
+    bits = max(1, int(max(width, height) - 1).bit_length())
     for _ in range(passes):
         sw.vals[:] = fit.delaunay_fit(np.stack([px, py], 1), img, sw.vals)[1]
-        done = np.zeros(n, np.bool_)
-        done[:4] = True
-        moved = 0
-        while not done.all():
-            count = _sweep(sw, done)
-            if count < 0:  # cannot happen for distinct points inside: keep what we have
-                return np.stack([px, py], 1)
-            moved += count
+        # a Hilbert order makes the triangulation's point location walks short
+        order = 4 + np.argsort(delaunay.hilbert_keys(px[4:], py[4:], bits), kind="stable")
+        moved = _sweep(sw, order)
+        if moved < 0:  # cannot happen for distinct points inside: keep what we have
+            break
         if moved == 0:  # the next pass would see the same mesh and values
             break
     return np.stack([px, py], 1)
