@@ -234,18 +234,27 @@ def tri_label(metric):
     return f".tri {metric}" + (" (default)" if metric == codec.DEFAULT_METRIC else "")
 
 
+def _git(*args):
+    return subprocess.run(["git", "-C", str(ROOT), *args], capture_output=True).stdout
+
+
 def codec_identity():
-    """Which codec was measured: its folder, a hash of its sources, and the repo state."""
+    """Which codec was measured: its folder, a hash of its sources, and the repo state
+    (a copy elsewhere, e.g. a snapshot of a commit, is matched against HEAD's codec/)."""
     src = pathlib.Path(codec.__file__).resolve().parent
-    digest = hashlib.sha256(b"".join(p.read_bytes() for p in sorted(src.glob("*.py"))))
-    text = f"`{src}` (sha256 of its .py files {digest.hexdigest()[:12]})"
+    files = sorted(src.glob("*.py"))
+    digest = hashlib.sha256(b"".join(p.read_bytes() for p in files)).hexdigest()
+    text = f"`{src}` (sha256 of its .py files {digest[:12]})"
+    head = _git("rev-parse", "--short", "HEAD").decode().strip()
     if src.parent == ROOT:
-        git = ["git", "-C", str(ROOT)]
-        head = subprocess.run(git + ["rev-parse", "--short", "HEAD"], capture_output=True,
-                              text=True).stdout.strip()
-        dirty = subprocess.run(git + ["status", "--porcelain", "codec"], capture_output=True,
-                               text=True).stdout.strip()
-        text += f", commit {head}" + (" with uncommitted changes" if dirty else "")
+        dirty = _git("status", "--porcelain", "codec").strip()
+        return text + f", commit {head}" + (" with uncommitted changes" if dirty else "")
+    committed = sorted(p for p in _git("ls-tree", "--name-only", "HEAD", "codec/").decode()
+                       .split() if p.endswith(".py"))
+    if [p.name for p in files] == [pathlib.Path(p).name for p in committed]:
+        at_head = hashlib.sha256(b"".join(_git("show", f"HEAD:{p}") for p in committed))
+        if at_head.hexdigest() == digest:
+            text += f", identical to codec/ of commit {head}"
     return text
 
 
