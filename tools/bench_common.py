@@ -31,7 +31,9 @@ ROOT = pathlib.Path(__file__).resolve().parent.parent
 DOCS = ROOT / "docs"
 try:
     import codec
-except ImportError:  # run from a checkout without installing the package
+except ModuleNotFoundError as err:  # run from a checkout without installing the package
+    if err.name != "codec":
+        raise
     sys.path.insert(0, str(ROOT))
     import codec
 
@@ -240,21 +242,24 @@ def _git(*args):
 
 def codec_identity():
     """Which codec was measured: its folder, a hash of its sources, and the repo state
-    (a copy elsewhere, e.g. a snapshot of a commit, is matched against HEAD's codec/)."""
+    (a copy elsewhere, e.g. a snapshot of a commit, is matched against the sources of
+    the last commits that changed codec/)."""
     src = pathlib.Path(codec.__file__).resolve().parent
     files = sorted(src.glob("*.py"))
     digest = hashlib.sha256(b"".join(p.read_bytes() for p in files)).hexdigest()
     text = f"`{src}` (sha256 of its .py files {digest[:12]})"
-    head = _git("rev-parse", "--short", "HEAD").decode().strip()
     if src.parent == ROOT:
+        head = _git("rev-parse", "--short", "HEAD").decode().strip()
         dirty = _git("status", "--porcelain", "codec").strip()
         return text + f", commit {head}" + (" with uncommitted changes" if dirty else "")
-    committed = sorted(p for p in _git("ls-tree", "--name-only", "HEAD", "codec/").decode()
+    for commit in _git("log", "--format=%h", "-n", "20", "--", "codec").decode().split():
+        paths = sorted(p for p in _git("ls-tree", "--name-only", commit, "codec/").decode()
                        .split() if p.endswith(".py"))
-    if [p.name for p in files] == [pathlib.Path(p).name for p in committed]:
-        at_head = hashlib.sha256(b"".join(_git("show", f"HEAD:{p}") for p in committed))
-        if at_head.hexdigest() == digest:
-            text += f", identical to codec/ of commit {head}"
+        if [pathlib.Path(p).name for p in paths] != [p.name for p in files]:
+            continue
+        sources = b"".join(_git("show", f"{commit}:{p}") for p in paths)
+        if hashlib.sha256(sources).hexdigest() == digest:
+            return text + f", identical to codec/ of commit {commit}"
     return text
 
 
