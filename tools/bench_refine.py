@@ -338,9 +338,10 @@ def bench_jit(plan):
     env = dict(os.environ)
     with tempfile.TemporaryDirectory() as snapshot:
         if plan.cold_jit:
-            # A private copy of codec/ without its __pycache__: process 1 must compile, and
-            # edits others make to codec/ meanwhile cannot invalidate the cache it writes.
-            shutil.copytree(os.path.join(ROOT, "codec"), os.path.join(snapshot, "codec"),
+            # A private copy of the codec measured, without its __pycache__: process 1 must
+            # compile, and edits others make to codec/ meanwhile cannot invalidate its cache.
+            measured = os.path.dirname(bc.codec.__file__)
+            shutil.copytree(measured, os.path.join(snapshot, "codec"),
                             ignore=shutil.ignore_patterns("__pycache__"))
             env["PYTHONPATH"] = os.pathsep.join(filter(None, [snapshot,
                                                               env.get("PYTHONPATH")]))
