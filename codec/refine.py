@@ -175,6 +175,22 @@ def _start(mesh, st, width, height):
     return mesh.count[1]
 
 
+@jit_noalloc
+def _insert_points(mesh, st, xs, ys):
+    """Insert pixels ``(xs[i], ys[i])`` as vertices (none a vertex yet, all inside the
+    rectangle) and queue the triangles they change; returns how many."""
+    n_dirty = 0
+    t = 0
+    for i in range(xs.shape[0]):
+        n = mesh.count[0]
+        t = delaunay.locate(mesh, xs[i], ys[i], t)
+        mesh.px[n], mesh.py[n] = xs[i], ys[i]
+        _set_vertex_value(st, n, xs[i], ys[i])
+        n_dirty = delaunay.insert(mesh, n, t, st.stack, st.dirty, st.is_dirty, n_dirty)
+        mesh.count[0] = n + 1
+    return n_dirty
+
+
 def _make_run(metric, mono):
     """The insertion kernel for one metric, single-channel images or any.
 
@@ -453,6 +469,35 @@ class Refiner:
                 return
             if self.n_points >= capacity:
                 self._grow(min(2 * capacity, self.width * self.height))
+
+    def insert(self, points):
+        """Make the pixels ``points`` (``(k, 2)`` of ``x, y``) vertices now, before
+        refinement goes on: vertices chosen elsewhere, such as the shared borders of
+        tiles (`codec.tiles`). Their values are the image's, as for any vertex.
+
+        Raises
+        ------
+        ValueError
+            On a one-row or one-column image, or for a point outside the image, repeated,
+            or already a vertex.
+        """
+        pts = np.asarray(points, np.int64).reshape(-1, 2)
+        if self.line:
+            raise ValueError("insert needs an image of at least 2x2 pixels")
+        x, y = pts[:, 0], pts[:, 1]
+        if ((x < 0) | (x >= self.width) | (y < 0) | (y >= self.height)).any():
+            raise ValueError("a point to insert is outside the image")
+        pixel = y * self.width + x
+        taken = delaunay.mesh_points(self.mesh) @ np.array([1, self.width])
+        if len(np.unique(pixel)) < len(pixel) or np.isin(pixel, taken).any():
+            raise ValueError("a point to insert is repeated or already a vertex")
+        need = self.n_points + len(pts)
+        if need > len(self.mesh.px):
+            self._grow(max(need, 2 * len(self.mesh.px)))
+        n_dirty = _insert_points(self.mesh, self.state, x.copy(), y.copy())
+        # rescan what changed, keeping the max-error heap complete (target 0)
+        self._run(self.mesh, self.state, self.width, self.height, n_dirty, self.n_points,
+                  -1.0, 0.0, self.n_points)
 
     def result(self):
         """The current mesh as a `Refinement`."""
