@@ -31,8 +31,9 @@ export class TriFormatError extends Error {
 /** Pixels above which decoders refuse an image unless told otherwise (as the reference). */
 export const MAX_PIXELS = 2 ** 27;
 
-/** How often exact arithmetic needed BigInt (incircle, plane rows, samples); for benches. */
-export const stats = { incircleBig: 0, planeBig: 0, sampleBig: 0 };
+/** How often exact arithmetic needed BigInt (of all incircle tests, plane rows and
+ * predictions, samples); for the benchmark. */
+export const stats = { incircle: 0, incircleBig: 0, planeBig: 0, sampleBig: 0 };
 
 export const SAMPLE_TYPES = ['u8', 'u16', 'i16', 'f32', 'f64'];
 const ARRAYS = [Uint8Array, Uint16Array, Int16Array, Float32Array, Float64Array];
@@ -248,6 +249,7 @@ function orient(ax, ay, bx, by, cx, cy) {
 
 /** Sign of the incircle determinant, exact. */
 function incircleSign(ax, ay, bx, by, cx, cy, dx, dy) {
+  stats.incircle++;
   const adx = ax - dx, ady = ay - dy, bdx = bx - dx, bdy = by - dy, cdx = cx - dx, cdy = cy - dy;
   const al = adx * adx + ady * ady, bl = bdx * bdx + bdy * bdy, cl = cdx * cdx + cdy * cdy;
   // Each factor below is exact (|coordinates| < 2^14: lifts < 2^29, inner terms < 2^44);
@@ -437,7 +439,9 @@ class Mesh {
     const t = this.locate(x, y);
     const tri = this.tri, px = this.pts.x, py = this.pts.y, pv = this.pts.v, C = this.pts.C;
     const a = tri[3 * t], b = tri[3 * t + 1], c = tri[3 * t + 2];
-    for (const v of [a, b, c]) if (px[v] === x && py[v] === y) return false;
+    if ((px[a] === x && py[a] === y) || (px[b] === x && py[b] === y) || (px[c] === x && py[c] === y)) {
+      return false;
+    }
     const D = orient(px[a], py[a], px[b], py[b], px[c], py[c]);
     const w0 = orient(px[b], py[b], px[c], py[c], x, y);
     const w1 = orient(px[c], py[c], px[a], py[a], x, y);
@@ -499,7 +503,10 @@ class Mesh {
   push3(a, b, c, d) {
     const s = this.stack;
     let n = 0;
-    for (const e of [a, b, c, d]) if (e >= 0) s[n++] = e;
+    s[n++] = a;
+    s[n++] = b;
+    if (c >= 0) s[n++] = c;
+    if (d >= 0) s[n++] = d;
     this.legalize(n);
   }
 
@@ -541,82 +548,123 @@ class Mesh {
   }
 }
 
-// Edge walk of one triangle edge u -> v across rows (section 9, ownership): for a
-// non-horizontal edge, the crossing x + rem / m of the current row and its per-row step.
-// The pixel test "o > 0, or o = 0 and the tie key is positive" becomes, per row:
+// Ownership (section 9) row by row. For an edge u -> v that is not horizontal, the test
+// "o > 0, or o = 0 and the tie key is positive" bounds row y's pixels by the crossing
+// x + rem/m of the edge's line (0 <= rem < m = |dy|):
 //   dy < 0 (inner side right of the crossing): lo = x if exact and x != W-1, else x+1
 //   dy > 0 (inner side left):                  hi = x-1 if exact and x != W-1, else x
-//   dy = 0: only its own row is in question: in if (dx > 0) == (not the last row).
+// with "exact" meaning rem = 0. The crossing is stepped from row to row by integer
+// additions. A horizontal edge only decides its own row (all or nothing there): in if
+// (dx > 0) == (it is not the last row). The three half-planes are the triangle, so
+// every edge bounds every row.
+
+const EDGE = new Float64Array(18);  // per edge: x, rem, m, step, srem, side (-1 lo, +1 hi)
+
+function initEdge(k, ux, uy, vx, vy, y) {
+  const dy = vy - uy, dx = vx - ux, E = EDGE;
+  if (dy === 0) { E[k + 5] = 0; return; }
+  const m = Math.abs(dy), s = dy > 0 ? dx : -dx;
+  const num = s * (y - uy);
+  const q = floorDiv(num, m), step = floorDiv(s, m);
+  E[k] = ux + q; E[k + 1] = num - q * m; E[k + 2] = m; E[k + 3] = step; E[k + 4] = s - step * m;
+  E[k + 5] = dy < 0 ? -1 : 1;
+}
+
+const COEF = new Float64Array(5 * 4);  // per channel: a, b, k (numerator a x + b y + k), dq, dr
+
+// Drawing stores mul * value + add: (1, 0) for coded values, (step, offset) when 8-bit
+// samples are written straight into the picture (a Uint8ClampedArray, whose stores clip).
+let DRAW_MUL = 1, DRAW_ADD = 0;
 
 function drawTriangle(out, W, H, C, x0, y0, x1, y1, x2, y2, pv, i0, i1, i2) {
+  const mul = DRAW_MUL, add = DRAW_ADD;
   const ytop = Math.min(y0, y1, y2), ybot = Math.max(y0, y1, y2);
   const D = orient(x0, y0, x1, y1, x2, y2);
   const den = 2 * D;
-  // edges e0 = v0->v1, e1 = v1->v2, e2 = v2->v0: state [dy, x, rem, m, step, srem]
-  const E = EDGES;
-  setEdge(E, 0, x0, y0, x1, y1, ytop);
-  setEdge(E, 6, x1, y1, x2, y2, ytop);
-  setEdge(E, 12, x2, y2, x0, y0, ytop);
+  const lastRow = H - 1, lastCol = W - 1;
+  // a horizontal edge lies on the top or bottom row: is that row excluded?
+  let skipTop = false, skipBot = false;
+  const hy = y0 === y1 ? y0 : y1 === y2 ? y1 : y2 === y0 ? y2 : -1;
+  if (hy >= 0) {
+    const hdx = y0 === y1 ? x1 - x0 : y1 === y2 ? x2 - x1 : x0 - x2;
+    const excluded = (hdx > 0) !== (hy < lastRow);
+    if (hy === ytop) skipTop = excluded; else skipBot = excluded;
+  }
+  initEdge(0, x0, y0, x1, y1, ytop);
+  initEdge(6, x1, y1, x2, y2, ytop);
+  initEdge(12, x2, y2, x0, y0, ytop);
+  let zmax = 0;
   for (let c = 0; c < C; c++) {
     const z0 = pv[i0 + c], z1 = pv[i1 + c], z2 = pv[i2 + c];
-    // per-pixel numerator step: 2 sum z_i dw_i/dx, |.| < 2^48
-    const a = 2 * (z0 * (y1 - y2) + z1 * (y2 - y0) + z2 * (y0 - y1));
+    zmax = Math.max(zmax, Math.abs(z0), Math.abs(z1), Math.abs(z2));
+    const a = -2 * (z0 * (y2 - y1) + z1 * (y0 - y2) + z2 * (y1 - y0));
+    const b = 2 * (z0 * (x2 - x1) + z1 * (x0 - x2) + z2 * (x1 - x0));
+    const w0 = x1 * (y2 - y1) - y1 * (x2 - x1), w1 = x2 * (y0 - y2) - y2 * (x0 - x2);
     const dq = floorDiv(a, den);
-    ZC[c * 6] = z0; ZC[c * 6 + 1] = z1; ZC[c * 6 + 2] = z2;
-    ZC[c * 6 + 3] = dq; ZC[c * 6 + 4] = a - dq * den;
-    ZC[c * 6 + 5] = Math.max(Math.abs(z0), Math.abs(z1), Math.abs(z2));
+    COEF[5 * c] = a; COEF[5 * c + 1] = b;
+    COEF[5 * c + 2] = 2 * (z0 * w0 + z1 * w1 + z2 * (D - w0 - w1)) + D;
+    COEF[5 * c + 3] = dq; COEF[5 * c + 4] = a - dq * den;
   }
-  const lastRow = H - 1, lastCol = W - 1;
+  // |a x|, |b y|, |k| < 2^33 zmax: the linear form is exact in binary64 below zmax = 2^20
+  const linear = zmax < 2 ** 20;
+  const E = EDGE;
+  let ex0 = E[0], er0 = E[1], side0 = E[5];
+  let ex1 = E[6], er1 = E[7], side1 = E[11];
+  let ex2 = E[12], er2 = E[13], side2 = E[17];
+  const m0 = E[2], st0 = E[3], sr0 = E[4], m1 = E[8], st1 = E[9], sr1 = E[10];
+  const m2 = E[14], st2 = E[15], sr2 = E[16];
   for (let y = ytop; y <= ybot; y++) {
     let lo = 0, hi = lastCol;
-    for (let k = 0; k < 18; k += 6) {
-      const dy = E[k];
-      if (dy === 0) {
-        if (y === E[k + 2] && (E[k + 1] > 0) !== (y < lastRow)) { lo = 1; hi = 0; }
-        continue;
-      }
-      const x = E[k + 1];
-      const exact = E[k + 2] === 0 && x !== lastCol;
-      if (dy < 0) { const l = exact ? x : x + 1; if (l > lo) lo = l; }
-      else { const r = exact ? x - 1 : x; if (r < hi) hi = r; }
-      // one row down
-      let nx = x + E[k + 4], nr = E[k + 2] + E[k + 5];
-      if (nr >= E[k + 3]) { nx++; nr -= E[k + 3]; }
-      E[k + 1] = nx; E[k + 2] = nr;
+    if (side0 !== 0) {
+      const exact = er0 === 0 && ex0 !== lastCol;
+      if (side0 < 0) { const l = exact ? ex0 : ex0 + 1; if (l > lo) lo = l; }
+      else { const r = exact ? ex0 - 1 : ex0; if (r < hi) hi = r; }
+      ex0 += st0; er0 += sr0; if (er0 >= m0) { ex0++; er0 -= m0; }
     }
-    if (lo > hi) continue;
-    const w0 = orient(x1, y1, x2, y2, lo, y), w1 = orient(x2, y2, x0, y0, lo, y);
-    const w2 = D - w0 - w1;
+    if (side1 !== 0) {
+      const exact = er1 === 0 && ex1 !== lastCol;
+      if (side1 < 0) { const l = exact ? ex1 : ex1 + 1; if (l > lo) lo = l; }
+      else { const r = exact ? ex1 - 1 : ex1; if (r < hi) hi = r; }
+      ex1 += st1; er1 += sr1; if (er1 >= m1) { ex1++; er1 -= m1; }
+    }
+    if (side2 !== 0) {
+      const exact = er2 === 0 && ex2 !== lastCol;
+      if (side2 < 0) { const l = exact ? ex2 : ex2 + 1; if (l > lo) lo = l; }
+      else { const r = exact ? ex2 - 1 : ex2; if (r < hi) hi = r; }
+      ex2 += st2; er2 += sr2; if (er2 >= m2) { ex2++; er2 -= m2; }
+    }
+    if (lo > hi || (y === ytop && skipTop) || (y === ybot && skipBot)) continue;
     const rowBase = y * W * C;
     for (let c = 0; c < C; c++) {
-      let q = planeValue(ZC[c * 6], ZC[c * 6 + 1], ZC[c * 6 + 2], w0, w1, w2, D, ZC[c * 6 + 5]);
-      let r = planeRem;
-      const dq = ZC[c * 6 + 3], dr = ZC[c * 6 + 4];
-      let i = rowBase + lo * C + c;
+      let q, r;
+      if (linear) {
+        const num = COEF[5 * c] * lo + COEF[5 * c + 1] * y + COEF[5 * c + 2];
+        q = Math.floor(num / den);
+        r = num - q * den;
+        if (r < 0) { q--; r += den; } else if (r >= den) { q++; r -= den; }
+      } else {
+        const w0 = orient(x1, y1, x2, y2, lo, y), w1 = orient(x2, y2, x0, y0, lo, y);
+        q = planeValue(pv[i0 + c], pv[i1 + c], pv[i2 + c], w0, w1, D - w0 - w1, D, zmax);
+        r = planeRem;
+      }
+      // int32 from here: r + dr < 2 den < 2^30, and q and its steps stay within the
+      // vertex values (|v| < 2^31), so wrapping steps still land on the exact value
+      // branch-free step (the carry is a coin toss for the CPU's predictor):
+      // t = r + dr - den; no carry when t < 0 (b = -1), then r = t + den
+      q |= 0; r |= 0;
+      const dn = den | 0, dq1 = (COEF[5 * c + 3] + 1) | 0, drn = (COEF[5 * c + 4] - den) | 0;
       const end = rowBase + hi * C + c;
-      for (; i <= end; i += C) {
-        out[i] = q;
-        q += dq; r += dr;
-        if (r >= den) { q++; r -= den; }
+      for (let i = rowBase + lo * C + c; i <= end; i += C) {
+        out[i] = q * mul + add;
+        const t = (r + drn) | 0;
+        const b = t >> 31;
+        q = (q + dq1 + b) | 0;
+        r = (t + (dn & b)) | 0;
       }
     }
   }
 }
 
-const EDGES = new Float64Array(18);
-const ZC = new Float64Array(6 * 4);
-
-function setEdge(E, k, ux, uy, vx, vy, y) {
-  const dy = vy - uy, dx = vx - ux;
-  E[k] = dy;
-  if (dy === 0) { E[k + 1] = dx; E[k + 2] = uy; return; }
-  const m = Math.abs(dy), s = dy > 0 ? dx : -dx;
-  const num = s * (y - uy);
-  const q = floorDiv(num, m);
-  const step = floorDiv(s, m);
-  E[k + 1] = ux + q; E[k + 2] = num - q * m; E[k + 3] = m;
-  E[k + 4] = step; E[k + 5] = s - step * m;
-}
 
 // ---------------------------------------------------------------------------------------
 // One-row and one-column images: vertices sorted along the line, joined by segments.
@@ -673,14 +721,16 @@ class Line {
   draw(out) {
     const C = this.pts.C, pv = this.pts.v;
     if (this.n === 1) {
-      for (let c = 0; c < C; c++) out[c] = pv[this.order[0] * C + c];
+      for (let c = 0; c < C; c++) out[c] = pv[this.order[0] * C + c] * DRAW_MUL + DRAW_ADD;
       return;
     }
     for (let j = 0; j + 1 < this.n; j++) {
       const ia = this.order[j], ib = this.order[j + 1];
       const a = this.pos(ia), b = this.pos(ib);
       for (let s = a; s <= b; s++) {
-        for (let c = 0; c < C; c++) out[s * C + c] = lineValue(pv[ia * C + c], pv[ib * C + c], a, b, s);
+        for (let c = 0; c < C; c++) {
+          out[s * C + c] = lineValue(pv[ia * C + c], pv[ib * C + c], a, b, s) * DRAW_MUL + DRAW_ADD;
+        }
       }
     }
   }
@@ -816,13 +866,13 @@ class StreamDecoder {
     this.logging = !complete;
     const before = this.pts.n;
     while (this.pts.n < h.nPoints) {
-      const saved = [this.code, this.range, this.P, this.started];
+      const code = this.code, range = this.range, P = this.P, started = this.started;
       this.nLog = 0;
       try {
         this.decodePoint();
       } catch (e) {
         if (e !== STARVED) throw e;
-        [this.code, this.range, this.P, this.started] = saved;
+        this.code = code; this.range = range; this.P = P; this.started = started;
         for (let i = this.nLog - 2; i >= 0; i -= 2) this.models[this.log[i]] = this.log[i + 1];
         break;
       }
@@ -969,14 +1019,24 @@ export class TriDecoder {
   _picture(truncated) {
     const h = this.header, s = this.stream;
     const count = h.width * h.height;
-    if (!this.coded) this.coded = new Int32Array(count * h.channels);
     const mesh = s.current();
-    if (mesh instanceof Mesh) mesh.draw(this.coded, h.width, h.height);
-    else mesh.draw(this.coded);
+    // 8-bit samples without colour transform are drawn straight into the picture:
+    // offset + step * v is exact in binary64 by the bound, and the stores clip
+    const direct = h.sampleCode === 0 && !h.transform && Math.abs(h.offset) + h.step * 2 ** 31 <= 2 ** 53;
+    if (!direct && !this.coded) this.coded = new Int32Array(count * h.channels);
+    const target = direct ? new Uint8ClampedArray(count * h.channels) : this.coded;
+    [DRAW_MUL, DRAW_ADD] = direct ? [h.step, h.offset] : [1, 0];
+    try {
+      if (mesh instanceof Mesh) mesh.draw(target, h.width, h.height);
+      else mesh.draw(target);
+    } finally {
+      DRAW_MUL = 1; DRAW_ADD = 0;
+    }
+    const pixels = direct ? new Uint8Array(target.buffer) : toSamples(h, this.coded, count);
     return {
       width: h.width, height: h.height, channels: h.channels, sampleType: h.sampleType,
       levels: h.levels, levelsComplete: s.level, points: s.pts.n, nPoints: h.nPoints,
-      pixels: toSamples(h, this.coded, count), truncated, chunks: h.chunks,
+      pixels, truncated, chunks: h.chunks,
     };
   }
 
