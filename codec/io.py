@@ -1,58 +1,149 @@
 """Reading and writing image files; the only module that imports Pillow.
 
-Conversions on reading: bilevel images become 8-bit gray; palette images without
-transparency, CMYK and YCbCr become RGB; an alpha channel is dropped when it is fully
-opaque and refused otherwise (a mesh of colour cannot carry transparency). ``.npy``
-files are read as they are (numpy arrays, e.g. elevation grids).
+Conversions on reading: bilevel images become 8-bit gray; palette images, CMYK and YCbCr
+become RGB; an alpha channel (or a transparent colour) is dropped when every pixel is
+opaque and refused otherwise (a mesh of colour cannot carry transparency). 16-bit colour
+PNGs, which Pillow opens as 8-bit, are read at full depth through imagecodecs (the
+``png16`` extra) or refused. GeoTIFFs are read through tifffile with their georeferencing
+(`codec.metadata.read_geotiff`). ``.npy`` files are read as they are (numpy arrays, e.g.
+elevation grids).
+
+Outputs are written as ``cp`` writes them, but whole or not at all (`write_bytes`).
 """
 import io as _io
 import os
+import stat
 import sys
 import tempfile
 
 import numpy as np
 from PIL import Image, UnidentifiedImageError
 
+from . import metadata
+
 NPY = ".npy"
+_NPY_MAGIC = b"\x93NUMPY"
+_PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+_TIFF_MAGICS = (b"II*\x00", b"MM\x00*", b"II+\x00", b"MM\x00+")
+_PNG_COLOUR_ALPHA = {2: False, 4: True, 6: True}  # IHDR colour types of RGB, LA, RGBA
 _WRITERS = {".png": "PNG", ".tif": "TIFF", ".tiff": "TIFF"}
 
 
-def read_image(path):
-    """Read ``path`` (``-`` for stdin) into an (h, w) or (h, w, 3) array."""
-    data = sys.stdin.buffer.read() if path == "-" else None
-    if data is None and str(path).lower().endswith(NPY):
-        return _read_npy(path)
-    source = _io.BytesIO(data) if data is not None else path
-    if data is not None and data[:6] == b"\x93NUMPY":
-        return _read_npy(source)
+def _name(path):
+    return "stdin" if path == "-" else str(path)
+
+
+def read_bytes(path):
+    """The bytes of ``path`` (``-``: stdin); an empty input is a `ValueError`."""
+    if path == "-":
+        data = sys.stdin.buffer.read()
+    else:
+        with open(path, "rb") as fh:
+            data = fh.read()
+    if not data:
+        raise ValueError(f"{_name(path)} is empty")
+    return data
+
+
+def read_image(path, *, metadata_chunks=True):
+    """Read ``path`` (``-`` for stdin): ``(array, chunks)``.
+
+    ``array`` is (h, w) or (h, w, channels); ``chunks`` are the metadata chunks of the
+    input (ICC profile, EXIF orientation, georeferencing, `codec.metadata`), empty if
+    ``metadata_chunks`` is false or the input has none.
+    """
+    data = read_bytes(path)
+    name = _name(path)
+    if data.startswith(_NPY_MAGIC) or str(path).lower().endswith(NPY):
+        return _read_npy(data, name), []
+    if data.startswith(_TIFF_MAGICS):
+        geo = _read_geotiff(data)
+        if geo is not None and geo[1]:
+            array, chunks = geo
+            return _check_array(array, name), chunks if metadata_chunks else []
+    if data.startswith(_PNG_MAGIC) and len(data) > 25 and data[24] == 16 \
+            and data[25] in _PNG_COLOUR_ALPHA:
+        return _read_png16(data, name, _PNG_COLOUR_ALPHA[data[25]]), \
+            _pillow_chunks(data) if metadata_chunks else []
     try:
-        with Image.open(source) as img:
+        with Image.open(_io.BytesIO(data)) as img:
             img.load()
-            return _to_array(img)
-    except (UnidentifiedImageError, OSError, Image.DecompressionBombError) as exc:
-        raise ValueError(f"cannot read image {path}: {exc}") from None
+            chunks = metadata.chunks_from_image(img) if metadata_chunks else []
+            return _to_array(img, name), chunks
+    except UnidentifiedImageError:
+        raise ValueError(f"cannot read image {name}: not an image format Pillow knows "
+                         "(or a .npy grid)") from None
+    except (OSError, Image.DecompressionBombError) as exc:
+        raise ValueError(f"cannot read image {name}: {exc}") from None
 
 
-def _read_npy(source):
+def _read_npy(data, name):
     try:
-        return np.load(source, allow_pickle=False)
+        return np.load(_io.BytesIO(data), allow_pickle=False)
+    except EOFError:
+        raise ValueError(f"cannot read array {name}: the .npy file is empty or cut short") \
+            from None
     except (ValueError, OSError) as exc:
-        raise ValueError(f"cannot read array {source}: {exc}") from None
+        raise ValueError(f"cannot read array {name}: {exc}") from None
 
 
-def _to_array(img):
-    mode = img.mode
-    if mode == "1":
+def _read_geotiff(data):
+    """``(array, chunks)`` through tifffile, or None (Pillow reads on)."""
+    try:
+        return metadata.read_geotiff(_io.BytesIO(data))
+    except Exception:  # no tifffile, or a TIFF it cannot read: Pillow's turn
+        return None
+
+
+def _read_png16(data, name, has_alpha):
+    """A 16-bit RGB, RGBA or LA PNG at full depth (Pillow would make it 8-bit)."""
+    try:
+        import imagecodecs
+    except ImportError:
+        raise ValueError(f"{name} is a 16-bit colour PNG, which Pillow reads as 8-bit: "
+                         "install imagecodecs (pip install 'tri-codec[png16]') to read it at "
+                         "full depth, or save it as .npy") from None
+    try:
+        arr = imagecodecs.png_decode(data)
+    except Exception as exc:  # imagecodecs.PngError
+        raise ValueError(f"cannot read image {name}: {exc}") from None
+    at = data.find(b"tRNS", 0, data.find(b"IDAT"))
+    if not has_alpha and at > 0:  # a transparent colour: 3 big-endian 16-bit samples
+        colour = np.frombuffer(data[at + 4:at + 10], ">u2")
+        _opaque(None, (arr == colour).all(axis=-1), False, "RGB with a transparent colour")
+    if has_alpha:
+        arr = _opaque(arr[..., :-1], arr[..., -1], np.iinfo(arr.dtype).max,
+                      "LA" if arr.shape[-1] == 2 else "RGBA")
+    return np.ascontiguousarray(arr[..., 0] if arr.ndim == 3 and arr.shape[2] == 1 else arr)
+
+
+def _pillow_chunks(data):
+    """Metadata chunks of an image Pillow can open, whatever it makes of its pixels."""
+    with Image.open(_io.BytesIO(data)) as img:
+        return metadata.chunks_from_image(img)
+
+
+def _opaque(colour, alpha, full, mode):
+    """``colour`` if every ``alpha`` is ``full``; otherwise transparency is refused."""
+    if (alpha != full).any():
+        raise ValueError(f"image has transparency ({mode}); flatten it onto a background "
+                         "first")
+    return colour
+
+
+def _to_array(img, name):
+    if img.mode == "1":
         img = img.convert("L")
-    elif mode == "P":
-        img = img.convert("RGBA" if "transparency" in img.info else "RGB")
-    elif mode in ("CMYK", "YCbCr", "LAB", "HSV"):
-        img = img.convert("RGB")
+    if "transparency" in img.info and img.mode in ("P", "L", "RGB"):
+        # a transparent colour or palette entry: opaque only if no pixel uses it
+        rgba = img.convert("RGBA")
+        _opaque(None, np.asarray(rgba.getchannel("A")), 255,
+                f"{img.mode} with a transparent colour")
+        img = img.convert("L") if img.mode == "L" else rgba.convert("RGB")
+    elif img.mode in ("P", "CMYK", "YCbCr", "LAB", "HSV"):
+        img = img.convert("RGBA" if img.mode == "P" and img.palette.mode == "RGBA" else "RGB")
     if img.mode in ("RGBA", "LA", "PA"):
-        arr = np.asarray(img)
-        if (arr[..., -1] != 255).any():
-            raise ValueError(f"image has transparency ({img.mode}); flatten it onto a "
-                             "background first")
+        _opaque(None, np.asarray(img.getchannel("A")), 255, img.mode)
         img = img.convert("RGB" if img.mode == "RGBA" else "L")
     arr = np.asarray(img)
     if img.mode in ("I", "I;16", "I;16B", "I;16L"):
@@ -60,12 +151,25 @@ def _to_array(img):
             raise ValueError("32-bit integer images are not supported; use .npy with int16")
         arr = arr.astype(np.uint16)
     if img.mode not in ("L", "RGB", "I", "I;16", "I;16B", "I;16L", "F"):
-        raise ValueError(f"unsupported image mode {img.mode}")
+        raise ValueError(f"unsupported image mode {img.mode} in {name}")
     return np.ascontiguousarray(arr)
 
 
-def encode_image(array, suffix):
-    """Bytes of ``array`` in the format named by ``suffix`` (.png, .tif, .tiff, .npy)."""
+def _check_array(arr, name):
+    """A TIFF's array: an alpha band is handled as for the other formats."""
+    if arr.ndim == 3 and arr.shape[2] in (2, 4):
+        full = np.iinfo(arr.dtype).max if arr.dtype.kind in "ui" else 1.0
+        arr = _opaque(arr[..., :-1], arr[..., -1], full, f"{arr.shape[2]} bands")
+        if arr.shape[2] == 1:
+            arr = arr[..., 0]
+    return np.ascontiguousarray(arr)
+
+
+def encode_image(array, suffix, *, icc_profile=None, orientation=None):
+    """Bytes of ``array`` in the format named by ``suffix`` (.png, .tif, .tiff, .npy).
+
+    PNG and TIFF outputs carry ``icc_profile`` and the EXIF ``orientation`` if given.
+    """
     suffix = suffix.lower()
     buf = _io.BytesIO()
     if suffix == NPY:
@@ -82,28 +186,66 @@ def encode_image(array, suffix):
     else:
         raise ValueError(f"{arr.dtype} with shape {arr.shape} cannot be written as {suffix}; "
                          "use .npy")
-    img.save(buf, format=_WRITERS[suffix])
+    options = {}
+    if icc_profile:
+        options["icc_profile"] = icc_profile
+    if orientation not in (None, 1):
+        exif = Image.Exif()
+        exif[metadata.EXIF_ORIENTATION] = orientation
+        options["exif"] = exif
+    img.save(buf, format=_WRITERS[suffix], **options)
     return buf.getvalue()
 
 
+def _umask():
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 def write_bytes(path, data):
-    """Write ``data`` to ``path`` atomically (temporary file, then rename); ``-``: stdout."""
+    """Write ``data`` to ``path`` as ``cp`` would, but whole or not at all.
+
+    ``-`` is stdout. A symbolic link is written through (its target replaced); a FIFO or
+    device is written into directly; a regular file is replaced atomically (temporary
+    file, then rename) and keeps its permission bits; a new file gets ``0666 & ~umask``.
+    """
     if path == "-":
         sys.stdout.buffer.write(data)
         sys.stdout.buffer.flush()
         return
-    directory = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(prefix=".tri-", dir=directory)
+    target = os.path.realpath(path)
+    try:
+        st = os.stat(target)
+    except FileNotFoundError:
+        st = None
+    if st is not None and not stat.S_ISREG(st.st_mode):
+        if stat.S_ISDIR(st.st_mode):
+            raise IsADirectoryError(f"cannot write {path}: it is a folder")
+        with open(target, "wb") as fh:  # FIFO, device, socket: as cp does, no rename
+            fh.write(data)
+        return
+    directory = os.path.dirname(target)
+    if not os.path.isdir(directory):
+        raise FileNotFoundError(f"cannot write {path}: folder {os.path.dirname(path) or '.'} "
+                                "does not exist")
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=".tri-", dir=directory)
+    except OSError as exc:
+        raise OSError(exc.errno, f"cannot write {path}: {exc.strerror}") from None
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
-        os.replace(tmp, path)
+            os.fchmod(fh.fileno(), stat.S_IMODE(st.st_mode) if st is not None
+                      else 0o666 & ~_umask())
+        os.replace(tmp, target)
     except BaseException:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
 
 
-def write_image(path, array, suffix=None):
-    """Write ``array`` to ``path`` in the format of its extension (or ``suffix``)."""
-    write_bytes(path, encode_image(array, suffix or os.path.splitext(str(path))[1]))
+def write_image(path, array, suffix=None, **options):
+    """Write ``array`` to ``path`` in the format of its extension (or ``suffix``);
+    ``options`` are `encode_image`'s."""
+    write_bytes(path, encode_image(array, suffix or os.path.splitext(str(path))[1], **options))

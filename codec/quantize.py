@@ -69,6 +69,20 @@ def value_factor(rmse):
     return float(2 ** max(0, int(np.floor(np.log2(max(rmse, 1.0))))))
 
 
+def default_peak(dtype, image):
+    """PSNR peak: 255 or 65535 for 8/16-bit data, the data range otherwise.
+
+    The range is taken in float64: an int16 range past 32767 would wrap in int16.
+    """
+    dtype = np.dtype(dtype)
+    if dtype == np.uint8:
+        return 255.0
+    if dtype == np.uint16:
+        return 65535.0
+    arr = np.asarray(image)
+    return float(arr.max()) - float(arr.min()) or 1.0
+
+
 def as_hwc(image):
     arr = np.asarray(image)
     return arr[:, :, None] if arr.ndim == 2 else arr
@@ -102,14 +116,44 @@ def choose(image, max_error=None, rmse=None):
     lo, hi = float(arr.min()), float(arr.max())
     span = hi - lo
     finest = span / (fmt.MAX_CODED / 2) if span > 0 else 0.0
+    # the header rule [value-overflow]: offset + step * MAX_CODED must fit the sample type
+    coarsest = (float(np.finfo(dtype).max) - abs(lo)) / fmt.MAX_CODED
     step = span / FLOAT_LEVELS if span > 0 else 1.0
-    targets = [t for t in (max_error, rmse) if t is not None and t > 0]
-    if targets:
+    targets = [t for t in (max_error, rmse) if t is not None]
+    if 0 in targets:
+        step = _exact_step(arr, lo, span, coarsest)
+    elif targets:
         step = min(targets)  # vertices then err by at most half the target
+    step = min(step, coarsest)  # finer than asked, so that decoders accept the file
     if step <= finest:
+        if not targets:
+            raise ValueError(f"{dtype} values of range {lo:g}..{hi:g} cannot be coded: a "
+                             f"step that {dtype} can hold ({coarsest:g}) is finer than the "
+                             f"range allows ({finest:g}); convert the grid to float64")
         raise ValueError(f"error target {min(targets)} is below what a float grid of range "
                          f"{span:g} can be coded to ({finest:g})")
     return Quantizer(dtype, channels, fmt.TRANSFORM_NONE, float(step), lo)
+
+
+def _exact_step(arr, lo, span, coarsest):
+    """A step that codes every sample of a float grid exactly, for an error target of 0.
+
+    The smallest gap between distinct samples, if every sample is then ``lo + k * step``
+    exactly once decoded (a grid of whole metres, for instance); otherwise no step does
+    and the target is refused.
+    """
+    if span == 0:
+        return min(1.0, coarsest)
+    values = np.unique(arr)
+    step = float(np.diff(values).min())
+    q = Quantizer(arr.dtype, 1, fmt.TRANSFORM_NONE, step, lo)
+    coded = np.round((values.astype(np.float64) - lo) / step)
+    if step <= coarsest and coded.max() < fmt.MAX_CODED / 2 and \
+            np.array_equal(q.inverse(coded[None, :, None]), values[None]):
+        return step
+    raise ValueError(f"an error of 0 cannot be met on this {arr.dtype} grid: its samples "
+                     f"are not on one grid of steps (offset + k * step) a .tri file can "
+                     "code; give max_error (or rmse) > 0")
 
 
 def ycocg_forward(rgb):

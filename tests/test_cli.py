@@ -166,3 +166,147 @@ def test_opaque_rgba_and_palette_are_converted(runner, tmp_path):
 def test_help_works():
     result = CliRunner().invoke(cli.encode, ["--help"])
     assert result.exit_code == 0 and "--max-error" in result.output
+
+
+# ---- issue 15: targets, limits and messages; issue 12: metadata, meshes, habits ----
+
+def _moon(tmp_path, points=150, **options):
+    tri = tmp_path / "moon.tri"
+    tri.write_bytes(codec.encode(np.asarray(Image.open(DATA / "moon-64.png")), points=points,
+                                 effort=0, **options))
+    return tri
+
+
+@pytest.mark.parametrize("rule", [["--points", "10", "--max-error", "0"],
+                                  ["--points", "10", "--psnr", "60"],
+                                  ["--bytes", "200", "--max-error", "0"]])
+def test_a_target_a_budget_prevents_fails_and_names_the_budget(runner, tmp_path, rule):
+    out = tmp_path / "m.tri"
+    result = runner.invoke(cli.encode, [str(DATA / "moon-64.png"), "-o", str(out), "-q",
+                                        "--effort", "0", *rule])
+    assert result.exit_code == 1, result.output
+    budget = {"--points": "points", "--bytes": "max_bytes"}[rule[0]]
+    assert result.output.startswith("error:") and f"raise {budget}" in result.output
+    assert not out.exists()
+
+
+def test_empty_inputs_say_so(runner, tmp_path):
+    empty = tmp_path / "empty.npy"
+    empty.write_bytes(b"")
+    result = runner.invoke(cli.encode, [str(empty), "-o", str(tmp_path / "e.tri")])
+    assert result.exit_code == 1 and "empty" in result.output and "Aborted" not in result.output
+    for command, args in ((cli.encode, ["-", "-o", str(tmp_path / "e.tri")]),
+                          (cli.decode, ["-", "-o", str(tmp_path / "e.png")]),
+                          (cli.info, ["-"])):
+        result = runner.invoke(command, args, input=b"")
+        assert result.exit_code == 1 and "stdin is empty" in result.output, result.output
+    result = runner.invoke(cli.encode, ["-", "-o", str(tmp_path / "e.tri")], input=b"junk")
+    assert result.exit_code == 1 and "BytesIO" not in result.output
+    assert list(tmp_path.iterdir()) == [empty]
+
+
+def test_an_output_into_a_missing_folder_names_the_folder(runner, tmp_path):
+    tri = _moon(tmp_path)
+    result = runner.invoke(cli.decode, [str(tri), "-o", str(tmp_path / "nowhere" / "m.png")])
+    assert result.exit_code == 1 and "nowhere" in result.output and ".tri-" not in result.output
+
+
+def test_compare_refuses_an_image_of_another_sample_type(runner, tmp_path):
+    tri = _moon(tmp_path)
+    wide = tmp_path / "moon16.png"
+    Image.fromarray(np.asarray(Image.open(DATA / "moon-64.png")).astype(np.uint16) * 257).save(
+        wide)
+    result = runner.invoke(cli.info, [str(tri), "--compare", str(wide)])
+    assert result.exit_code == 1 and "uint16" in result.output and "dB" not in result.output
+    result = runner.invoke(cli.info, [str(tri), "--compare", str(DATA / "moon-64.png")])
+    assert result.exit_code == 0 and "(peak 255)" in result.output
+
+
+def test_max_pixels_on_decode_and_info_and_the_encoders_hint(runner, tmp_path, monkeypatch):
+    tri = _moon(tmp_path)
+    for command, args in ((cli.decode, ["-o", str(tmp_path / "m.png")]), (cli.info, [])):
+        result = runner.invoke(command, [str(tri), *args, "--max-pixels", "4000"])
+        assert result.exit_code == 1 and "4096 pixels exceeds" in result.output
+        for limit in ("4096", "0"):
+            result = runner.invoke(command, [str(tri), *args, "--max-pixels", limit])
+            assert result.exit_code == 0, result.output
+    monkeypatch.setattr(codec.format, "MAX_PIXELS", 4000)
+    result = runner.invoke(cli.encode, [str(DATA / "moon-64.png"), "-o", str(tmp_path / "b.tri"),
+                                        "--points", "40", "--effort", "0"])
+    assert result.exit_code == 0 and "--max-pixels 4096" in result.output
+
+
+def test_icc_profile_and_orientation_survive_png_to_png(runner, tmp_path):
+    from PIL import ImageCms
+    icc = ImageCms.ImageCmsProfile(ImageCms.createProfile("sRGB")).tobytes()
+    exif = Image.Exif()
+    exif[0x0112] = 6
+    src = tmp_path / "in.png"
+    Image.open(DATA / "astronaut-rgb-64.png").save(src, icc_profile=icc, exif=exif)
+    tri, out = tmp_path / "a.tri", tmp_path / "a.png"
+    assert runner.invoke(cli.encode, [str(src), "-o", str(tri), "-q", "--points", "100",
+                                      "--effort", "0"]).exit_code == 0
+    result = runner.invoke(cli.info, [str(tri)])
+    assert f"ICC profile: {len(icc)} bytes" in result.output
+    assert "EXIF orientation: 6" in result.output and "header " in result.output
+    assert runner.invoke(cli.decode, [str(tri), "-o", str(out)]).exit_code == 0
+    with Image.open(out) as img:
+        assert img.info["icc_profile"] == icc and img.getexif()[0x0112] == 6
+    assert runner.invoke(cli.encode, [str(src), "-o", str(tri), "-q", "--points", "100",
+                                      "--effort", "0", "--no-metadata"]).exit_code == 0
+    assert codec.read_header(tri.read_bytes()).chunks == []
+
+
+def test_geotiff_georeferencing_survives_and_is_shown(runner, tmp_path):
+    from codec import metadata
+    utm = metadata.Georef((30.0, 0.0, 600000.0, 0.0, -30.0, 3680000.0), epsg=32614,
+                          model=metadata.MODEL_PROJECTED)
+    dem = np.load(DATA / "jacksboro-dem-48.npy")
+    src = tmp_path / "dem.tif"
+    metadata.write_geotiff(str(src), dem, utm)
+    tri, out = tmp_path / "dem.tri", tmp_path / "back.tif"
+    result = runner.invoke(cli.encode, [str(src), "-o", str(tri), "-q", "--max-error", "2"])
+    assert result.exit_code == 0, result.output
+    result = runner.invoke(cli.info, [str(tri)])
+    assert "EPSG:32614" in result.output and "pixel size 30 x -30" in result.output
+    assert "origin (600000, 3680000)" in result.output
+    assert runner.invoke(cli.decode, [str(tri), "-o", str(out)]).exit_code == 0
+    assert metadata.georef_from_geotiff(str(out)) == utm
+    import tifffile
+    assert np.abs(tifffile.imread(out) - dem).max() <= 2
+
+
+@pytest.mark.parametrize("suffix", [".obj", ".ply", ".stl"])
+def test_mesh_export_from_the_command_line(runner, tmp_path, suffix):
+    tri = _moon(tmp_path, points=60)
+    out = tmp_path / f"m{suffix}"
+    result = runner.invoke(cli.decode, [str(tri), "--mesh", str(out), "--z-scale", "0.5",
+                                        "--transform", "2,0,100,0,-2,500", "--level", "0"])
+    assert result.exit_code == 0, result.output
+    from codec.export import build_mesh
+    mesh = build_mesh(tri.read_bytes(), z_scale=0.5, transform=(2, 0, 100, 0, -2, 500),
+                      level=0)
+    assert len(mesh.vertices) == 4 and mesh.vertices[:, 0].min() >= 100
+    if suffix == ".obj":
+        lines = out.read_text().splitlines()
+        assert sum(line.startswith("v ") for line in lines) == len(mesh.vertices)
+    assert out.stat().st_size > 0
+    result = runner.invoke(cli.decode, [str(tri), "--mesh", str(out), "--transform", "1,2"])
+    assert result.exit_code == 2 and "six numbers" in result.output
+
+
+def test_mesh_glb_in_pixels(runner, tmp_path):
+    pytest.importorskip("trimesh")
+    tri = _moon(tmp_path, points=60)
+    out = tmp_path / "m.glb"
+    result = runner.invoke(cli.decode, [str(tri), "--mesh", str(out), "--pixels"])
+    assert result.exit_code == 0, result.output
+    assert out.read_bytes()[:4] == b"glTF"
+
+
+@pytest.mark.parametrize("command", [cli.encode, cli.decode, cli.info])
+def test_version_and_examples_in_every_help(runner, command):
+    result = runner.invoke(command, ["--version"])
+    assert result.exit_code == 0 and "0." in result.output
+    result = runner.invoke(command, ["--help"])
+    assert result.exit_code == 0 and "Examples:" in result.output

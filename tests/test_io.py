@@ -1,0 +1,162 @@
+"""Image files in and out (codec.io): nothing lost without a word, outputs written as cp
+writes them, whole or not at all."""
+import io as _io
+import os
+import stat
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from codec import io
+
+imagecodecs = pytest.importorskip("imagecodecs")
+
+
+def _png(path, array, **options):
+    Image.fromarray(array).save(path, format="PNG", **options)
+    return path
+
+
+@pytest.mark.parametrize("channels", [3, 4, 2])
+def test_sixteen_bit_colour_png_is_read_at_full_depth(tmp_path, channels):
+    rng = np.random.default_rng(1)
+    arr = rng.integers(0, 65536, (6, 7, channels)).astype(np.uint16)
+    arr[..., -1] = 65535 if channels != 3 else arr[..., -1]  # opaque alpha
+    path = tmp_path / "c16.png"
+    path.write_bytes(imagecodecs.png_encode(arr))
+    image, _ = io.read_image(str(path))
+    expected = arr if channels == 3 else arr[..., :-1]
+    np.testing.assert_array_equal(image, expected[..., 0] if channels == 2 else expected)
+    assert image.dtype == np.uint16
+
+
+def test_sixteen_bit_png_with_transparency_is_refused(tmp_path):
+    arr = np.full((4, 4, 4), 65535, np.uint16)
+    arr[0, 0, 3] = 100
+    path = tmp_path / "t16.png"
+    path.write_bytes(imagecodecs.png_encode(arr))
+    with pytest.raises(ValueError, match="transparency"):
+        io.read_image(str(path))
+
+
+@pytest.mark.parametrize("mode", ["L", "RGB", "P"])
+def test_a_transparent_colour_is_refused_when_used_and_ignored_when_not(tmp_path, mode):
+    arr = np.full((8, 8, 3), 200, np.uint8)
+    arr[:4] = 10
+    img = Image.fromarray(arr).convert(mode)
+    used = img.getpixel((0, 0))
+    unused = 99 if mode != "RGB" else (1, 2, 3)
+    if mode == "P":
+        unused = 255  # a palette entry no pixel has
+    path = tmp_path / "t.png"
+    img.save(path, format="PNG", transparency=used)
+    with pytest.raises(ValueError, match="transparency"):
+        io.read_image(str(path))
+    img.save(path, format="PNG", transparency=unused)
+    image, _ = io.read_image(str(path))
+    assert image.shape[:2] == (8, 8)
+
+
+def test_empty_inputs_are_named(tmp_path, monkeypatch):
+    empty = tmp_path / "empty.npy"
+    empty.write_bytes(b"")
+    with pytest.raises(ValueError, match="empty"):
+        io.read_image(str(empty))
+    cut = tmp_path / "cut.npy"
+    buf = _io.BytesIO()
+    np.save(buf, np.zeros((4, 4)))
+    cut.write_bytes(buf.getvalue()[:60])
+    with pytest.raises(ValueError, match="cut.npy"):
+        io.read_image(str(cut))
+
+    class Stdin:
+        buffer = _io.BytesIO(b"")
+    monkeypatch.setattr("sys.stdin", Stdin)
+    with pytest.raises(ValueError, match="stdin is empty"):
+        io.read_image("-")
+    Stdin.buffer = _io.BytesIO(b"garbage bytes")
+    with pytest.raises(ValueError) as info:
+        io.read_image("-")
+    assert "BytesIO" not in str(info.value) and "stdin" in str(info.value)
+
+
+def test_icc_profile_and_orientation_are_read_as_chunks(tmp_path):
+    from PIL import ImageCms
+    icc = ImageCms.ImageCmsProfile(ImageCms.createProfile("sRGB")).tobytes()
+    exif = Image.Exif()
+    exif[0x0112] = 6
+    path = _png(tmp_path / "m.png", np.zeros((4, 5, 3), np.uint8), icc_profile=icc,
+                exif=exif)
+    _, chunks = io.read_image(str(path))
+    from codec import metadata
+    meta = metadata.read_metadata(chunks)
+    assert meta.icc_profile == icc and meta.orientation == 6
+    assert io.read_image(str(path), metadata_chunks=False)[1] == []
+
+
+def test_new_files_get_the_umask_mode(tmp_path):
+    old = os.umask(0o022)
+    try:
+        io.write_bytes(str(tmp_path / "a.tri"), b"x")
+        os.umask(0o002)
+        io.write_bytes(str(tmp_path / "b.tri"), b"x")
+    finally:
+        os.umask(old)
+    assert stat.S_IMODE(os.stat(tmp_path / "a.tri").st_mode) == 0o644
+    assert stat.S_IMODE(os.stat(tmp_path / "b.tri").st_mode) == 0o664
+
+
+def test_existing_files_keep_their_mode(tmp_path):
+    path = tmp_path / "a.tri"
+    path.write_bytes(b"old")
+    os.chmod(path, 0o640)
+    io.write_bytes(str(path), b"new")
+    assert path.read_bytes() == b"new"
+    assert stat.S_IMODE(os.stat(path).st_mode) == 0o640
+
+
+def test_symlinks_are_written_through(tmp_path):
+    target = tmp_path / "real.tri"
+    target.write_bytes(b"old")
+    link = tmp_path / "link.tri"
+    link.symlink_to(target)
+    io.write_bytes(str(link), b"new")
+    assert link.is_symlink() and target.read_bytes() == b"new"
+    dangling = tmp_path / "dangling.tri"
+    dangling.symlink_to(tmp_path / "later.tri")
+    io.write_bytes(str(dangling), b"made")
+    assert dangling.is_symlink() and (tmp_path / "later.tri").read_bytes() == b"made"
+
+
+def test_fifos_and_devices_are_written_into(tmp_path):
+    io.write_bytes("/dev/null", b"gone")
+    assert stat.S_ISCHR(os.stat("/dev/null").st_mode)
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+    reader = os.open(fifo, os.O_RDONLY | os.O_NONBLOCK)
+    try:
+        io.write_bytes(str(fifo), b"through the pipe")
+        assert os.read(reader, 100) == b"through the pipe"
+    finally:
+        os.close(reader)
+    assert stat.S_ISFIFO(os.stat(fifo).st_mode)
+
+
+def test_a_missing_folder_is_named_not_the_temporary_file(tmp_path):
+    with pytest.raises(FileNotFoundError) as info:
+        io.write_bytes(str(tmp_path / "nowhere" / "x.tri"), b"x")
+    assert "nowhere" in str(info.value) and ".tri-" not in str(info.value)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_failed_write_leaves_no_partial_file(tmp_path, monkeypatch):
+    path = tmp_path / "a.tri"
+    path.write_bytes(b"old")
+
+    def fail(*args):
+        raise OSError(28, "No space left on device")
+    monkeypatch.setattr(os, "replace", fail)
+    with pytest.raises(OSError):
+        io.write_bytes(str(path), b"new")
+    assert path.read_bytes() == b"old" and list(tmp_path.iterdir()) == [path]
