@@ -1,0 +1,59 @@
+"""Running a tile set's tasks, or a folder of images, on a `dask.distributed` cluster.
+
+The tasks are those of the serial run (`codec.tiles.encode.plan`), made `dask.delayed`:
+windows are read by the workers (from a path both can open, or as slices of a
+`dask.array`, which the graph computes as dependencies), and the client writes the
+tiles' bytes in index order as they arrive, so the file is that of the serial run.
+"""
+import contextlib
+import os
+
+
+@contextlib.contextmanager
+def client_for(scheduler):
+    """A `dask.distributed.Client` for a client (used as is) or a scheduler address
+    (connected here, closed after)."""
+    from dask.distributed import Client
+    if isinstance(scheduler, Client):
+        yield scheduler
+    elif isinstance(scheduler, str):
+        with Client(scheduler) as client:
+            yield client
+    else:
+        raise TypeError(f"scheduler must be a dask.distributed.Client or an address such "
+                        f"as 'tcp://host:8786', got {type(scheduler).__name__}")
+
+
+def dask_calls(source):
+    """``(call, window)`` for `codec.tiles.encode.plan` that build a Dask graph."""
+    import dask
+
+    def call(function, *args):
+        return dask.delayed(function, pure=True)(*args)
+
+    def window(level, rows, cols):
+        lazy = source.lazy(level, rows, cols)
+        return lazy if lazy is not None else call(source.read, level, rows, cols)
+
+    return call, window
+
+
+def run_in_order(client, tasks):
+    """Compute ``tasks`` (Dask delayed objects) on ``client``; yield their results in
+    order, each as soon as it and those before it are done, releasing it then."""
+    futures = client.compute(tasks)
+    for i in range(len(futures)):
+        yield futures[i].result()
+        futures[i] = None  # drop the reference: the cluster frees the result
+
+
+def encode_file(src, dst, options):
+    """Encode one image file to ``dst`` (a .tri file); returns ``dst``."""
+    from .. import encoder, io
+    image, chunks = io.read_image(src)
+    data = encoder.encode(image, chunks=chunks, **options)
+    tmp = f"{dst}.part"
+    with open(tmp, "wb") as f:
+        f.write(data)
+    os.replace(tmp, dst)
+    return dst

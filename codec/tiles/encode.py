@@ -1,0 +1,225 @@
+"""Tiled encoding: each shared border decided once as a line, each tile's inside refined
+around it.
+
+Tiles are ``T + 1`` samples a side and overlap by one row or column. A border between
+two tiles (and the raster's own edge) is refined alone as a one-row image; both tiles
+then insert exactly those vertices (`codec.refine.Refiner.insert`) and refine only their
+inside. No border pixel can become a vertex of a tile: the refiner is given, on the
+border, what the border vertices draw there, so its error is zero and no pixel of it is
+ever a candidate. The border's pixels are drawn from its vertices alone (on a hull edge
+every triangle's plane is the line between its two ends, section 9 of the spec), so both
+tiles draw them alike: the same vertices, the same values, no crack and no T-junction.
+
+Every task is a plain function of its inputs (`encode_edge`, `encode_tile`): the serial
+loop calls them in turn and `codec.tiles.cluster` runs the same calls as Dask tasks, so
+both give the same bytes.
+"""
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import encoder, quantize, raster
+from .. import format as fmt
+from ..metrics import metric_id
+from ..quantize import Quantizer
+from ..refine import Refiner
+from .layout import Layout
+
+GROWTH = 20  # decoded output off target: refine on by 1/20 of the points (as codec.encoder)
+
+
+@dataclass(frozen=True)
+class Targets:
+    """Error targets in sample units, the quantizer shared by every tile and the metric.
+
+    ``rmse`` holds a PSNR target too, converted with the raster's peak.
+    """
+    max_error: float
+    rmse: float
+    metric: int
+    quantizer: Quantizer
+
+    def coded(self, n_samples):
+        """Refinement targets ``(sse, max error)`` in coded units (-1: none)."""
+        step = self.quantizer.step
+        sse = -1.0 if self.rmse is None else (self.rmse / step) ** 2 * n_samples
+        err = -1.0 if self.max_error is None else self.max_error / step
+        return sse, err
+
+    def met(self, original, decoded, owned):
+        """Targets met by ``decoded``, its squared error counted against ``owned`` pixels'
+        worth of budget (the pixels no earlier tile holds)."""
+        err = decoded.astype(np.float64) - original.astype(np.float64)
+        if self.max_error is not None and np.abs(err).max() > self.max_error:
+            return False
+        channels = self.quantizer.channels
+        return self.rmse is None or float(np.sum(err * err)) <= self.rmse ** 2 * owned * channels
+
+
+def minmax(pixels):
+    """``(lowest, highest)`` sample of a window, for the shared quantizer."""
+    arr = np.asarray(pixels)
+    return float(arr.min()), float(arr.max())
+
+
+def make_targets(dtype, channels, ranges, max_error=None, rmse=None, psnr=None, metric=None):
+    """The `Targets` of a raster whose windows span ``ranges`` (`minmax` of each; only
+    read for float samples and for PSNR on types other than 8/16-bit)."""
+    dtype = np.dtype(dtype)
+    for name, value in (("max_error", max_error), ("rmse", rmse)):
+        if value is not None and not (np.isfinite(value) and value >= 0):
+            raise ValueError(f"{name} must be a non-negative number, got {value}")
+    if max_error is None and rmse is None and psnr is None:
+        raise ValueError("tiles need an error target over the whole: max_error, rmse or psnr")
+    lo = min((r[0] for r in ranges), default=0.0)
+    hi = max((r[1] for r in ranges), default=0.0)
+    if psnr is not None:
+        if not np.isfinite(psnr):
+            raise ValueError(f"psnr must be finite, got {psnr}")
+        peak = {np.dtype(np.uint8): 255.0, np.dtype(np.uint16): 65535.0}.get(dtype,
+                                                                              hi - lo or 1.0)
+        from_psnr = peak / 10.0 ** (psnr / 20.0)
+        rmse = from_psnr if rmse is None else min(rmse, from_psnr)
+    if dtype.kind == "f" and 0 in (max_error, rmse):
+        raise ValueError("an error of 0 cannot be asked of a tiled float grid: give "
+                         "max_error or rmse > 0")
+    probe = np.zeros((1, 2, channels), dtype)  # a window of the raster's range
+    probe[0, 0], probe[0, 1] = lo, hi
+    quantizer = quantize.choose(probe if channels > 1 else probe[:, :, 0], max_error, rmse)
+    if metric is None:
+        metric = encoder.BOUNDED_METRIC if max_error is not None else encoder.DEFAULT_METRIC
+    return Targets(max_error, rmse, metric_id(metric), quantizer)
+
+
+def _refine(refiner, original, draw, targets, owned, sse, err):
+    """Refine until the decoded output (``draw`` of a `Refinement`) meets the targets."""
+    budget = refiner.width * refiner.height
+    refiner.run(budget, sse, err)
+    while True:
+        res = refiner.result()
+        if targets.met(original, draw(res), owned) or refiner.n_points >= budget:
+            return res
+        before = refiner.n_points
+        refiner.run(min(budget, before + max(1, before // GROWTH)))
+        if refiner.n_points == before:
+            return res
+
+
+def encode_edge(line, targets):
+    """Vertex positions inside a border of ``n`` samples (its two ends are vertices
+    anyway), sorted: the line refined alone to the targets."""
+    arr = np.asarray(line)
+    n = max(arr.shape[:2])
+    arr = arr.reshape((1, n) + arr.shape[2:])
+    q = targets.quantizer
+    refiner = Refiner(q.forward(arr), fmt.METRICS[targets.metric], 1)
+    sse, err = targets.coded(n * q.channels)
+
+    def draw(res):
+        return encoder.decoded_image(res.points, res.values, q, n, 1)
+
+    res = _refine(refiner, arr, draw, targets, n, sse, err)
+    return np.sort(res.points[:, 0])[1:-1]
+
+
+def encode_tile(pixels, top, bottom, left, right, targets, owned):
+    """The .tri bytes of one tile.
+
+    Parameters
+    ----------
+    pixels : ndarray (h, w) or (h, w, channels)
+        The tile's samples, borders included.
+    top, bottom, left, right : ndarray of int
+        Positions of the vertices inside each border (`encode_edge`), along x for top and
+        bottom, along y for left and right.
+    targets : Targets
+    owned : int
+        Pixels whose squared error this tile answers for (its own, less the rows and
+        columns an earlier tile holds): the whole raster's budget is the tiles' sum.
+    """
+    pixels = np.asarray(pixels)
+    h, w = pixels.shape[:2]
+    q = targets.quantizer
+    coded = q.forward(pixels)
+    shown = coded.copy()
+    border = np.zeros((h, w), bool)
+    fixed = []
+    for positions, fixed_at, n, side in (
+            (top, lambda p: (p, 0), w, (0, slice(None))),
+            (bottom, lambda p: (p, h - 1), w, (h - 1, slice(None))),
+            (left, lambda p: (0, p), h, (slice(None), 0)),
+            (right, lambda p: (w - 1, p), h, (slice(None), w - 1))):
+        positions = np.asarray(positions, np.int64)
+        fixed += [fixed_at(p) for p in positions]
+        along = np.concatenate([[0], positions, [n - 1]])
+        values = np.floor(coded[side][along] + 0.5).astype(np.int64)
+        xy = np.stack([along, np.zeros_like(along)], axis=1)
+        shown[side] = raster.rasterize_line(xy, values, n, 1)[0]
+        border[side] = True
+    # the border's true error counts against the tile's budget; the refiner sees none
+    diff = (shown - coded)[border]
+    sse, err = targets.coded(owned * q.channels)
+    if sse >= 0:
+        sse = max(0.0, sse - float(np.sum(diff * diff)))
+    refiner = Refiner(shown, fmt.METRICS[targets.metric], 1)
+    if fixed:
+        refiner.insert(np.array(fixed, np.int64))
+
+    def draw(res):
+        return encoder.decoded_image(res.points, res.values, q, w, h)
+
+    res = _refine(refiner, pixels, draw, targets, owned, sse, err)
+    n = len(res.points)
+    header = fmt.Header(w, h, q.channels, q.dtype, q.transform, targets.metric, q.step,
+                        q.offset, encoder.level_sizes(n, 4, most=1), 1)
+    return encoder.write(res.points, res.values, header)
+
+
+def plan(layout, source, targets_args, call, window):
+    """Every task of a tile set, as ``call(function, *args)`` results, tiles in index
+    order: the serial loop's calls run at once, a Dask run's build its graph.
+
+    ``window(level, rows, cols)`` gives a window's samples (or the task reading them).
+    """
+    dtype = layout.dtype
+    ranges = []
+    if dtype.kind == "f" or (targets_args.get("psnr") is not None
+                             and dtype not in (np.uint8, np.uint16)):
+        rows, cols = layout.grid(0)
+        ranges = [call(minmax, window(0, r, c)) for r in rows for c in cols]
+    targets = call(_targets_of, dtype, layout.channels, targets_args, *ranges)
+    out = []
+    for level in range(layout.levels):
+        rows, cols = layout.grid(level)
+        ys = [r[0] for r in rows] + [rows[-1][1]]
+        xs = [c[0] for c in cols] + [cols[-1][1]]
+        across = [[call(encode_edge, window(level, (y, y), c), targets) for c in cols]
+                  for y in ys]
+        down = [[call(encode_edge, window(level, r, (x, x)), targets) for x in xs]
+                for r in rows]
+        for i, r in enumerate(rows):
+            for j, c in enumerate(cols):
+                owned = (r[1] - r[0] + (i == 0)) * (c[1] - c[0] + (j == 0))
+                out.append(call(encode_tile, window(level, r, c), across[i][j],
+                                across[i + 1][j], down[i][j], down[i][j + 1], targets,
+                                owned))
+    return out
+
+
+def _targets_of(dtype, channels, args, *ranges):
+    return make_targets(dtype, channels, ranges, **args)
+
+
+def new_layout(source, tile, levels):
+    """The `Layout` of a source: ``levels`` None gives levels down to one tile."""
+    shape = source.shape
+    channels = 1 if len(shape) == 2 else shape[2]
+    if levels is None:
+        levels = 1
+        while max(Layout(shape[1], shape[0], tile, channels, source.dtype,
+                         levels).shape(levels - 1)) > tile + 1:
+            levels += 1
+    layout = Layout(int(shape[1]), int(shape[0]), int(tile), channels, np.dtype(source.dtype),
+                    int(levels))
+    layout.validate()
+    return layout
