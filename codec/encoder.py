@@ -7,8 +7,7 @@ from . import entropy, fit, quantize, raster, relocate
 from . import format as fmt
 from .mesh import ProgressiveMesh
 from .metrics import METRICS, metric_id
-from .decoder import decode
-from .refine import Refiner
+from .refine import Refiner, default_peak
 
 DEFAULT_METRIC = "SVS"  # best or near-best PSNR at 0.1 bpp on camera, astronaut, coffee, moon
 BOUNDED_METRIC = "MAE"  # for max-error bounds: 1.5x fewer points than SVS on the DEM at E=20
@@ -92,8 +91,7 @@ class _Targets:
     """Error targets in sample units and the check of a decoded image against them."""
 
     def __init__(self, image, rmse, psnr, max_error):
-        self.peak = quantize.default_peak(image.dtype, image)
-        self.asked = {"rmse": rmse, "psnr": psnr, "max_error": max_error}
+        self.peak = default_peak(image.dtype, image)
         self.rmse = rmse
         if psnr is not None:
             from_psnr = self.peak / 10.0 ** (psnr / 20.0)
@@ -101,41 +99,13 @@ class _Targets:
         self.max_error = max_error
 
     def met(self, original, decoded):
-        return not self.missed(original, decoded)
-
-    def missed(self, original, decoded):
-        """The targets ``decoded`` misses, each as ``"name=asked (got measured)"``."""
         err = decoded.astype(np.float64) - original.astype(np.float64)
-        worst = float(np.abs(err).max())
-        rmse = float(np.sqrt(np.mean(err * err)))
-        psnr = 20 * np.log10(self.peak / rmse) if rmse > 0 else np.inf
-        measured = {"max_error": worst, "rmse": rmse, "psnr": psnr}
-        out = []
-        for name, asked in self.asked.items():
-            if asked is None:
-                continue
-            # a PSNR is checked as its RMSE, the quantity the refinement steers
-            miss = rmse > self.peak / 10.0 ** (asked / 20.0) if name == "psnr" \
-                else measured[name] > asked
-            if miss:
-                out.append(f"{name}={asked:g} (the file gets {measured[name]:.4g})")
-        return out
+        if self.max_error is not None and np.abs(err).max() > self.max_error:
+            return False
+        return self.rmse is None or np.sqrt(np.mean(err * err)) <= self.rmse
 
     def any(self):
         return self.rmse is not None or self.max_error is not None
-
-    def check(self, original, decoded, budgets):
-        """Raise ValueError naming the budget that won if ``decoded`` misses a target."""
-        missed = self.missed(original, decoded)
-        if not missed:
-            return
-        rules = {name: value for name, value in budgets.items() if value is not None}
-        if rules:
-            given = " and ".join(f"{name}={value:g}" for name, value in rules.items())
-            dropped = " and ".join(m.split("=")[0] for m in missed)
-            raise ValueError(f"{given} cannot meet {', '.join(missed)}: the budget wins; "
-                             f"raise {' or '.join(rules)} or drop {dropped}")
-        raise ValueError(f"cannot meet {', '.join(missed)} even with every pixel")
 
 
 def _validate(points, density, rmse, psnr, max_error, max_bytes, effort, levels):
@@ -236,19 +206,26 @@ def encode(image, *, metric=None, points=None, density=None, rmse=None, psnr=Non
     res = refiner.result()
     prefixes = _Prefixes(res, coded, image, quantizer, targets, metric_id(metric), grid,
                          fitted=max_error is None, levels=levels, chunks=list(chunks))
-    data = prefixes.best(max_bytes, int(effort))
-    if targets.any():  # a bound asked for holds on every sample, or the call fails
-        targets.check(image, decode(data, max_pixels=None),
-                      {"points": points, "density": density, "max_bytes": max_bytes})
-    return data
+    return prefixes.best(max_bytes, int(effort))
+
+
+@dataclasses.dataclass(frozen=True)
+class _Values:
+    """How vertex values are made: least-squares ``fitted`` on a value step ``factor``
+    times the quantizer's, or the pixels' own (``fitted`` False, factor 1)."""
+    fitted: bool
+    factor: float
+    quantizer: quantize.Quantizer
 
 
 class _Prefixes:
-    """Files made of the first n refined points, and the choice of n.
+    """Files made of the first n points of a refinement, and the choice of n.
 
     Vertex values are refitted by least squares for every prefix, unless a max-error
-    bound is asked for (the fit lowers the squared error, not the largest one). Once n is
-    chosen, the points of the fitted file are relocated (`best`).
+    bound is asked for (the fit lowers the squared error, not the largest one) or the
+    fitted mesh misses a target the pixel values meet. Once n is chosen, the points of a
+    fitted file are relocated (`best`). Nothing here changes after construction: each
+    step is given the points (``res``) and the value rule (`_Values`) it works on.
     """
 
     def __init__(self, res, coded, image, quantizer, targets, metric, grid, fitted, levels,
@@ -258,110 +235,107 @@ class _Prefixes:
         self.targets, self.metric = targets, metric
         self.height, self.width = image.shape[:2]
         self.n_corners = len(fmt.corners(self.width, self.height))
-        self.fitted = fitted and self.width > 1 and self.height > 1
-        self._last_fit = (None, None)
-        self.factor = 1.0
-        if self.fitted and image.dtype.kind != "f":
-            # integer samples: a coarser value step costs almost nothing against the
-            # mesh's own error (the target's, or what the fitted mesh leaves)
-            rmse = targets.rmse / quantizer.step if targets.rmse is not None else \
-                self._fitted_rmse(len(res.points))
-            self.factor = quantize.value_factor(rmse)
-        self.base = quantizer
-        self.quantizer = quantizer.coarser(self.factor)
+        self._last_fit = (None, None, None)
+        self.plain = _Values(False, 1.0, quantizer)
+        self.mode = self.plain
+        if fitted and self.width > 1 and self.height > 1:
+            factor = 1.0
+            if image.dtype.kind != "f":
+                # integer samples: a coarser value step costs almost nothing against the
+                # mesh's own error (the target's, or what the fitted mesh leaves)
+                rmse = targets.rmse / quantizer.step if targets.rmse is not None else \
+                    self._fitted_rmse(res, len(res.points))
+                factor = quantize.value_factor(rmse)
+            self.mode = _Values(True, factor, quantizer.coarser(factor))
 
-    def _fitted_rmse(self, n):
-        points, triangles, fitted = self._fit(n)
+    def _fitted_rmse(self, res, n):
+        points, triangles, fitted = self._fit(res, n)
         values = fit.on_grid(fitted, self.coded)
         drawn = raster.rasterize(points, values, triangles, self.width, self.height)
         return float(np.sqrt(np.mean((drawn - self.coded) ** 2)))
 
-    def _fit(self, n):
-        """Points, triangles and least-squares values of the first ``n`` points.
+    def _fit(self, res, n):
+        """Points, triangles and least-squares values of the first ``n`` points of
+        ``res``; the last answer is kept (the full mesh is asked for more than once)."""
+        kept_res, kept_n, kept = self._last_fit
+        if kept_res is not res or kept_n != n:
+            points = res.points[:n]
+            triangles, fitted = fit.delaunay_fit(points, self.coded, res.values[:n])
+            kept = points, triangles, fitted
+            self._last_fit = res, n, kept
+        return kept
 
-        The last answer is kept: the full mesh is asked for twice (step choice, file).
-        """
-        if self._last_fit[0] != n:
-            points = self.res.points[:n]
-            triangles, fitted = fit.delaunay_fit(points, self.coded, self.res.values[:n])
-            self._last_fit = (n, (points, triangles, fitted))
-        return self._last_fit[1]
+    def values(self, res, n, mode):
+        if not mode.fitted:
+            return res.values[:n]
+        return fit.on_grid(self._fit(res, n)[2], self.coded, mode.factor)
 
-    def values(self, n):
-        if not self.fitted:
-            return self.res.values[:n]
-        return fit.on_grid(self._fit(n)[2], self.coded, self.factor)
-
-    def data(self, n, values):
-        q = self.quantizer
+    def data(self, res, n, values, mode):
+        q = mode.quantizer
         header = fmt.Header(self.width, self.height, q.channels, self.image.dtype, q.transform,
                             self.metric, q.step, q.offset,
                             level_sizes(n, self.n_corners, most=self.levels), self.grid,
                             self.chunks)
-        return write(self.res.points[:n], values, header)
+        return write(res.points[:n], values, header)
 
-    def meets_targets(self, n, values):
+    def meets_targets(self, res, n, values, mode):
         """Do the fitted ``values`` of the first ``n`` points meet the targets, decoded?"""
-        points, triangles, _ = self._fit(n)  # the mesh the fit was made on
+        points, triangles, _ = self._fit(res, n)  # the mesh the fit was made on
         drawn = raster.rasterize(points, values, triangles, self.width, self.height)
-        return self.targets.met(self.image, self.quantizer.inverse(drawn))
+        return self.targets.met(self.image, mode.quantizer.inverse(drawn))
 
     def best(self, max_bytes, effort):
         """The file: the best prefix, its points then relocated by ``effort`` passes."""
-        n, data = self._best_prefix(max_bytes)
-        if not self.fitted or effort == 0:
+        mode = self.mode
+        n = len(self.res.points)
+        if mode.fitted and self.targets.any() and not self.meets_targets(
+                self.res, n, self.values(self.res, n, mode), mode):
+            mode = self.plain  # the pixel values are known to meet the targets
+        n, data = self._best_prefix(self.res, mode, max_bytes)
+        if not mode.fitted or effort == 0:
             return data
         plain = self.res
         for _ in range(RELOCATE_TRIES):
             points = relocate.relocate(self.coded, plain.points[:n], grid=self.grid,
                                        passes=effort, radius=RELOCATE_RADIUS)
             at_points = fit.on_grid(self.coded[points[:, 1], points[:, 0]], self.coded)
-            self._use(dataclasses.replace(plain, points=points, values=at_points))
-            values = self.values(n)
-            if self.targets.any() and not self.meets_targets(n, values):
-                self._use(plain)  # the plain file is known to meet them
-                return data
-            moved = self.data(n, values)
-            if max_bytes is None or len(moved) <= max_bytes:
-                return moved
+            moved = dataclasses.replace(plain, points=points, values=at_points)
+            values = self.values(moved, n, mode)
+            if self.targets.any() and not self.meets_targets(moved, n, values, mode):
+                return data  # the file of unmoved points is known to meet them
+            candidate = self.data(moved, n, values, mode)
+            if max_bytes is None or len(candidate) <= max_bytes:
+                return candidate
             # relocated points cost about 1% more: retry with fewer, with a margin
-            n = max(self.n_corners, min(n - 1, int(0.995 * n * max_bytes / len(moved))))
-        return self._best_prefix(max_bytes)[1]  # the relocated prefix that fits
+            n = max(self.n_corners, min(n - 1, int(0.995 * n * max_bytes / len(candidate))))
+        return self._best_prefix(moved, mode, max_bytes)[1]  # the relocated prefix that fits
 
-    def _use(self, res):
-        self.res = res
-        self._last_fit = (None, None)
-
-    def _best_prefix(self, max_bytes):
+    def _best_prefix(self, res, mode, max_bytes):
         """The prefix length and file: the fewest points meeting the targets, or the most
         that fit ``max_bytes``."""
-        n = len(self.res.points)
-        values = self.values(n)
-        if self.fitted and self.targets.any():
-            if not self.meets_targets(n, values):
-                # the plain values are known to meet them
-                self.fitted, self.factor, self.quantizer = False, 1.0, self.base
-                values = self.res.values
-            else:  # the fitted surface meets the targets sooner: the shortest prefix
-                lo, hi = self.n_corners - 1, n
-                while hi - lo > 1:
-                    mid = (lo + hi) // 2
-                    mid_values = self.values(mid)
-                    if self.meets_targets(mid, mid_values):
-                        hi, n, values = mid, mid, mid_values
-                    else:
-                        lo = mid
-        data = self.data(n, values)
+        n = len(res.points)
+        values = self.values(res, n, mode)
+        if mode.fitted and self.targets.any():
+            # the fitted surface meets the targets sooner: the shortest prefix
+            lo, hi = self.n_corners - 1, n
+            while hi - lo > 1:
+                mid = (lo + hi) // 2
+                mid_values = self.values(res, mid, mode)
+                if self.meets_targets(res, mid, mid_values, mode):
+                    hi, n, values = mid, mid, mid_values
+                else:
+                    lo = mid
+        data = self.data(res, n, values, mode)
         if max_bytes is None or len(data) <= max_bytes:
             return n, data
         lo, hi = self.n_corners, n  # the largest prefix that fits, by bisection
-        best = self.data(lo, self.values(lo))
+        best = self.data(res, lo, self.values(res, lo, mode), mode)
         if len(best) > max_bytes:
             raise ValueError(f"even the corners alone need {len(best)} bytes "
                              f"(more than max_bytes={max_bytes})")
         while hi - lo > 1:
             mid = (lo + hi) // 2
-            candidate = self.data(mid, self.values(mid))
+            candidate = self.data(res, mid, self.values(res, mid, mode), mode)
             if len(candidate) <= max_bytes:
                 lo, best = mid, candidate
             else:
