@@ -3,7 +3,7 @@
 Each triangle is scored from statistics of the errors ``e = f - g`` over the pixels it
 owns, where ``f`` is the image in the coded value domain and ``g`` the rounded plane the
 decoder draws. For several channels ``|e|`` is the Euclidean norm of the channel errors
-and ``e**2`` its square. Readings (see ``format_spec/tri-format.md``):
+and ``e**2`` its square. Readings where the paper is silent (our choices):
 
 - ``A`` is the triangle's pixel count, ``sigma`` the standard deviation of the signed
   errors (for several channels, the root of the summed channel variances);

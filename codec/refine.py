@@ -248,7 +248,6 @@ def _scan_segment(st, pos, i, last, metric):
 @jit_noalloc
 def _run_line(st, pos, order, n, metric, max_points, target_sse, target_err):
     """Greedy refinement on a line; ``pos``/``st.values`` sorted, ``order`` = insertion."""
-    length = st.image.shape[1]
     total = 0.0
     for i in range(n - 1):
         _scan_segment(st, pos, i, i == n - 2, metric)
@@ -434,7 +433,6 @@ class Refiner:
     def _start_line(self):
         length = max(self.width, self.height)
         line = self.image.reshape(1, length, -1)
-        self.image_line = line
         self.state = self._new_state(length)._replace(image=line, curv=self.curv.reshape(1, -1)
                                                       if self.curv.size > 1 else self.curv)
         pos = np.zeros(length, np.int64)
