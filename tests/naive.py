@@ -199,3 +199,19 @@ def plane_sse(points, triangles, values, image):
         total += float(((plane - image[py, px]) ** 2).sum())
     assert (owned == 1).all(), "pixels owned by no or several triangles"
     return total
+
+
+def least_squares_values(points, triangles, image):
+    """Vertex values minimising the plane SSE, from the dense design matrix: row ``p``
+    holds pixel ``p``'s barycentric weights in the triangle that owns it."""
+    height, width, channels = image.shape
+    own = owners(points, triangles, width, height)
+    design = np.zeros((height * width, len(points)))
+    for y in range(height):
+        for x in range(width):
+            a, b, c = triangles[own[y, x]]
+            d = orient(points[a], points[b], points[c])
+            l0 = orient(points[b], points[c], (x, y)) / d
+            l1 = orient(points[c], points[a], (x, y)) / d
+            design[y * width + x, [a, b, c]] += [l0, l1, 1 - l0 - l1]
+    return np.linalg.lstsq(design, image.reshape(-1, channels), rcond=None)[0]

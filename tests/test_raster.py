@@ -52,3 +52,15 @@ def test_line_rasterization():
     np.testing.assert_array_equal(out, [0, 2, 4, 5, 7, 8, 9])
     column = raster.rasterize_line(points[:, ::-1], values, 1, 7)[:, 0, 0]
     np.testing.assert_array_equal(column, out)
+
+
+@pytest.mark.parametrize("width,height,n", [(2, 2, 0), (9, 7, 10), (13, 4, 12), (3, 11, 6)])
+def test_row_span_is_the_pixels_each_triangle_owns(width, height, n):
+    rng = np.random.default_rng(n + width)
+    points, triangles = delaunay.triangulate(random_points(rng, width, height, n), width, height)
+    own = naive.owners(points, triangles, width, height)
+    for t, (a, b, c) in enumerate(triangles):
+        (x0, y0), (x1, y1), (x2, y2) = points[a], points[b], points[c]
+        for y in range(height):
+            lo, hi = raster.row_span(x0, y0, x1, y1, x2, y2, y, width, height)
+            assert list(range(lo, hi + 1)) == np.flatnonzero(own[y] == t).tolist()
