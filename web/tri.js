@@ -353,18 +353,24 @@ class Points {
 const next3 = (e) => (e % 3 === 2 ? e - 2 : e + 1);
 const prev3 = (e) => (e % 3 === 0 ? e + 2 : e - 1);
 
+// Walks start from a triangle remembered for the point's 16x16-pixel cell (any triangle
+// is a correct start; a near one makes the walk short whatever the insertion order).
+const CELL_SHIFT = 4;
+
 class Mesh {
-  constructor(pts, cap = 64) {
+  constructor(pts, width, height, cap = 64) {
     this.pts = pts;
     this.tri = new Int32Array(3 * cap);
     this.half = new Int32Array(3 * cap);
     this.nTri = 0;
     this.hint = 0;
     this.stack = new Int32Array(64);
+    this.cellsW = ((width - 1) >> CELL_SHIFT) + 1;
+    this.cells = width ? new Int32Array(this.cellsW * (((height - 1) >> CELL_SHIFT) + 1)) : null;
   }
 
-  static ofCorners(pts) {  // corners 0..3 = (0,0), (w-1,0), (0,h-1), (w-1,h-1)
-    const m = new Mesh(pts);
+  static ofCorners(pts, width, height) {  // corners 0..3 = (0,0), (w-1,0), (0,h-1), (w-1,h-1)
+    const m = new Mesh(pts, width, height);
     m.nTri = 2;
     m.set(0, 0, 1, 2, -1, 5, -1);
     m.set(1, 1, 3, 2, -1, -1, 1);
@@ -374,9 +380,11 @@ class Mesh {
   }
 
   clone() {
-    const m = new Mesh(this.pts, 1);
+    const m = new Mesh(this.pts, 0, 0, 1);
     m.tri = this.tri.slice();
     m.half = this.half.slice();
+    m.cellsW = this.cellsW;
+    m.cells = this.cells.slice();
     m.nTri = this.nTri;
     m.hint = this.hint;
     return m;
@@ -403,15 +411,18 @@ class Mesh {
   /** A triangle containing (x, y) (closed), walking from the hint. */
   locate(x, y) {
     const tri = this.tri, half = this.half, px = this.pts.x, py = this.pts.y;
-    let t = this.hint < this.nTri ? this.hint : 0;
+    const cell = (y >> CELL_SHIFT) * this.cellsW + (x >> CELL_SHIFT);
+    let t = this.cells[cell] - 1;  // stored + 1: 0 is "none yet"
+    if (t < 0) t = this.hint < this.nTri ? this.hint : 0;
     let from = -1;  // the half-edge we entered through: never test it again
     for (let steps = 0; steps < 4 * this.nTri + 16; steps++) {
       let moved = false;
       for (let i = 0; i < 3; i++) {
         const e = 3 * t + i;
         if (e === from) continue;
-        const a = tri[e], b = tri[next3(e)];
-        if (orient(px[a], py[a], px[b], py[b], x, y) < 0) {
+        const a = tri[e], b = tri[i === 2 ? e - 2 : e + 1];
+        const ax = px[a], ay = py[a];
+        if ((px[b] - ax) * (y - ay) - (py[b] - ay) * (x - ax) < 0) {
           const f = half[e];
           if (f < 0) return -1;  // outside the image: cannot happen for grid points
           from = f;
@@ -420,7 +431,7 @@ class Mesh {
           break;
         }
       }
-      if (!moved) { this.hint = t; return t; }
+      if (!moved) { this.hint = t; this.cells[cell] = t + 1; return t; }
     }
     // a visibility walk terminates in a Delaunay triangulation; a plain scan, just in case
     for (t = 0; t < this.nTri; t++) {
@@ -553,21 +564,31 @@ class Mesh {
 // x + rem/m of the edge's line (0 <= rem < m = |dy|):
 //   dy < 0 (inner side right of the crossing): lo = x if exact and x != W-1, else x+1
 //   dy > 0 (inner side left):                  hi = x-1 if exact and x != W-1, else x
-// with "exact" meaning rem = 0. The crossing is stepped from row to row by integer
-// additions. A horizontal edge only decides its own row (all or nothing there): in if
-// (dx > 0) == (it is not the last row). The three half-planes are the triangle, so
-// every edge bounds every row.
+// with "exact" meaning rem = 0. A horizontal edge only decides its own row (all or
+// nothing there): in if (dx > 0) == (it is not the last row). Of the three half-planes
+// a row needs only the edges that span it: one bounds lo, one hi; where a side has two
+// edges they meet at the middle vertex, on whose row both give the same bound. Each
+// edge is walked down from its upper end, where its crossing is exact, by integer steps.
 
-const EDGE = new Float64Array(18);  // per edge: x, rem, m, step, srem, side (-1 lo, +1 hi)
+const SIDES = new Float64Array(16);  // lo edges 0, 1 then hi edges 2, 3: x, y, step, srem, m, y end
 
-function initEdge(k, ux, uy, vx, vy, y) {
-  const dy = vy - uy, dx = vx - ux, E = EDGE;
-  if (dy === 0) { E[k + 5] = 0; return; }
-  const m = Math.abs(dy), s = dy > 0 ? dx : -dx;
-  const num = s * (y - uy);
-  const q = floorDiv(num, m), step = floorDiv(s, m);
-  E[k] = ux + q; E[k + 1] = num - q * m; E[k + 2] = m; E[k + 3] = step; E[k + 4] = s - step * m;
-  E[k + 5] = dy < 0 ? -1 : 1;
+/** Record edge u -> v (not horizontal) on its side; returns the side's new count. */
+function addEdge(base, count, ux, uy, vx, vy) {
+  const dy = vy - uy, m = Math.abs(dy), s = dy > 0 ? vx - ux : ux - vx;
+  const step = floorDiv(s, m);
+  const top = dy > 0 ? 0 : 1;  // which end is upper
+  let k = base + 4 * count;  // four doubles an edge: x, y, step * m + srem packed below
+  // keep edges of a side in row order
+  const ey = top === 0 ? uy : vy;
+  if (count === 1 && ey < SIDES[base + 1]) {
+    for (let i = 0; i < 4; i++) SIDES[base + 4 + i] = SIDES[base + i];
+    k = base;
+  }
+  SIDES[k] = top === 0 ? ux : vx;
+  SIDES[k + 1] = ey;
+  SIDES[k + 2] = step;
+  SIDES[k + 3] = (s - step * m) * 65536 + m;  // srem < m <= 16383: both fit, exactly
+  return count + 1;
 }
 
 const COEF = new Float64Array(5 * 4);  // per channel: a, b, k (numerator a x + b y + k), dq, dr
@@ -582,17 +603,17 @@ function drawTriangle(out, W, H, C, x0, y0, x1, y1, x2, y2, pv, i0, i1, i2) {
   const D = orient(x0, y0, x1, y1, x2, y2);
   const den = 2 * D;
   const lastRow = H - 1, lastCol = W - 1;
-  // a horizontal edge lies on the top or bottom row: is that row excluded?
-  let skipTop = false, skipBot = false;
-  const hy = y0 === y1 ? y0 : y1 === y2 ? y1 : y2 === y0 ? y2 : -1;
-  if (hy >= 0) {
-    const hdx = y0 === y1 ? x1 - x0 : y1 === y2 ? x2 - x1 : x0 - x2;
-    const excluded = (hdx > 0) !== (hy < lastRow);
-    if (hy === ytop) skipTop = excluded; else skipBot = excluded;
+  let skipTop = false, skipBot = false, nLo = 0, nHi = 0;
+  // edges v0->v1, v1->v2, v2->v0
+  for (let e = 0; e < 3; e++) {
+    const ux = e === 0 ? x0 : e === 1 ? x1 : x2, uy = e === 0 ? y0 : e === 1 ? y1 : y2;
+    const vx = e === 0 ? x1 : e === 1 ? x2 : x0, vy = e === 0 ? y1 : e === 1 ? y2 : y0;
+    if (vy === uy) {  // a horizontal edge lies on the top or bottom row: is it excluded?
+      const excluded = (vx - ux > 0) !== (uy < lastRow);
+      if (uy === ytop) skipTop = excluded; else skipBot = excluded;
+    } else if (vy < uy) nLo = addEdge(0, nLo, ux, uy, vx, vy);
+    else nHi = addEdge(8, nHi, ux, uy, vx, vy);
   }
-  initEdge(0, x0, y0, x1, y1, ytop);
-  initEdge(6, x1, y1, x2, y2, ytop);
-  initEdge(12, x2, y2, x0, y0, ytop);
   let zmax = 0;
   for (let c = 0; c < C; c++) {
     const z0 = pv[i0 + c], z1 = pv[i1 + c], z2 = pv[i2 + c];
@@ -607,32 +628,24 @@ function drawTriangle(out, W, H, C, x0, y0, x1, y1, x2, y2, pv, i0, i1, i2) {
   }
   // |a x|, |b y|, |k| < 2^33 zmax: the linear form is exact in binary64 below zmax = 2^20
   const linear = zmax < 2 ** 20;
-  const E = EDGE;
-  let ex0 = E[0], er0 = E[1], side0 = E[5];
-  let ex1 = E[6], er1 = E[7], side1 = E[11];
-  let ex2 = E[12], er2 = E[13], side2 = E[17];
-  const m0 = E[2], st0 = E[3], sr0 = E[4], m1 = E[8], st1 = E[9], sr1 = E[10];
-  const m2 = E[14], st2 = E[15], sr2 = E[16];
+  // samples within int32 (then mul (dq + 1) is exact in binary64, |dq| < 2^16 zmax, and
+  // wraps to int32 exactly, as every step below does)
+  const intSteps = mul === Math.floor(mul) && add === Math.floor(add) &&
+    (2 * zmax + 2) * Math.abs(mul) + Math.abs(add) < 2 ** 31;
+  const S = SIDES;
+  // the current lo and hi edges: crossing lx + lr / lm, per-row step lst + lsr / lm
+  let lx = S[0], lr = 0, lst = S[2], lsr = Math.floor(S[3] / 65536), lm = S[3] % 65536;
+  let hx = S[8], hr = 0, hst = S[10], hsr = Math.floor(S[11] / 65536), hm = S[11] % 65536;
+  const loSwitch = nLo === 2 ? S[5] : -1, hiSwitch = nHi === 2 ? S[13] : -1;
   for (let y = ytop; y <= ybot; y++) {
-    let lo = 0, hi = lastCol;
-    if (side0 !== 0) {
-      const exact = er0 === 0 && ex0 !== lastCol;
-      if (side0 < 0) { const l = exact ? ex0 : ex0 + 1; if (l > lo) lo = l; }
-      else { const r = exact ? ex0 - 1 : ex0; if (r < hi) hi = r; }
-      ex0 += st0; er0 += sr0; if (er0 >= m0) { ex0++; er0 -= m0; }
-    }
-    if (side1 !== 0) {
-      const exact = er1 === 0 && ex1 !== lastCol;
-      if (side1 < 0) { const l = exact ? ex1 : ex1 + 1; if (l > lo) lo = l; }
-      else { const r = exact ? ex1 - 1 : ex1; if (r < hi) hi = r; }
-      ex1 += st1; er1 += sr1; if (er1 >= m1) { ex1++; er1 -= m1; }
-    }
-    if (side2 !== 0) {
-      const exact = er2 === 0 && ex2 !== lastCol;
-      if (side2 < 0) { const l = exact ? ex2 : ex2 + 1; if (l > lo) lo = l; }
-      else { const r = exact ? ex2 - 1 : ex2; if (r < hi) hi = r; }
-      ex2 += st2; er2 += sr2; if (er2 >= m2) { ex2++; er2 -= m2; }
-    }
+    if (y === loSwitch) { lx = S[4]; lr = 0; lst = S[6]; lsr = Math.floor(S[7] / 65536); lm = S[7] % 65536; }
+    if (y === hiSwitch) { hx = S[12]; hr = 0; hst = S[14]; hsr = Math.floor(S[15] / 65536); hm = S[15] % 65536; }
+    let lo = lr === 0 && lx !== lastCol ? lx : lx + 1;
+    let hi = hr === 0 && hx !== lastCol ? hx - 1 : hx;
+    lx += lst; lr += lsr; if (lr >= lm) { lx++; lr -= lm; }
+    hx += hst; hr += hsr; if (hr >= hm) { hx++; hr -= hm; }
+    if (lo < 0) lo = 0;
+    if (hi > lastCol) hi = lastCol;
     if (lo > hi || (y === ytop && skipTop) || (y === ybot && skipBot)) continue;
     const rowBase = y * W * C;
     for (let c = 0; c < C; c++) {
@@ -647,24 +660,38 @@ function drawTriangle(out, W, H, C, x0, y0, x1, y1, x2, y2, pv, i0, i1, i2) {
         q = planeValue(pv[i0 + c], pv[i1 + c], pv[i2 + c], w0, w1, D - w0 - w1, D, zmax);
         r = planeRem;
       }
-      // int32 from here: r + dr < 2 den < 2^30, and q and its steps stay within the
-      // vertex values (|v| < 2^31), so wrapping steps still land on the exact value
-      // branch-free step (the carry is a coin toss for the CPU's predictor):
-      // t = r + dr - den; no carry when t < 0 (b = -1), then r = t + den
-      q |= 0; r |= 0;
-      const dn = den | 0, dq1 = (COEF[5 * c + 3] + 1) | 0, drn = (COEF[5 * c + 4] - den) | 0;
+      // Stepping in int32 (r + dr < 2 den < 2^30), branch-free (the carry is a coin
+      // toss for the CPU's predictor): t = r + dr - den, no carry when t < 0 (b = -1).
+      // The stored sample s = mul q + add is stepped itself when it fits in int32 (the
+      // samples of the triangle lie between its vertices'); a wrapping step past the
+      // row's end does no harm.
+      r |= 0;
+      const dn = den | 0, drn = (COEF[5 * c + 4] - den) | 0;
       const end = rowBase + hi * C + c;
-      for (let i = rowBase + lo * C + c; i <= end; i += C) {
-        out[i] = q * mul + add;
-        const t = (r + drn) | 0;
-        const b = t >> 31;
-        q = (q + dq1 + b) | 0;
-        r = (t + (dn & b)) | 0;
+      if (intSteps) {
+        let v = (q * mul + add) | 0;
+        const vstep = (COEF[5 * c + 3] + 1) * mul | 0, m = mul | 0;
+        for (let i = rowBase + lo * C + c; i <= end; i += C) {
+          out[i] = v;
+          const t = (r + drn) | 0;
+          const b = t >> 31;
+          v = (v + vstep - (m & b)) | 0;
+          r = (t + (dn & b)) | 0;
+        }
+      } else {
+        q |= 0;
+        const dq1 = (COEF[5 * c + 3] + 1) | 0;
+        for (let i = rowBase + lo * C + c; i <= end; i += C) {
+          out[i] = q * mul + add;
+          const t = (r + drn) | 0;
+          const b = t >> 31;
+          q = (q + dq1 + b) | 0;
+          r = (t + (dn & b)) | 0;
+        }
       }
     }
   }
 }
-
 
 // ---------------------------------------------------------------------------------------
 // One-row and one-column images: vertices sorted along the line, joined by segments.
@@ -926,7 +953,7 @@ class StreamDecoder {
   endLevel() {
     const h = this.h, end = this.pts.n;
     if (this.level === 0) {
-      this.mesh = h.width >= 2 && h.height >= 2 ? Mesh.ofCorners(this.pts)
+      this.mesh = h.width >= 2 && h.height >= 2 ? Mesh.ofCorners(this.pts, h.width, h.height)
         : new Line(this.pts, h.width === 1 ? 1 : 0);
       if (!(this.mesh instanceof Mesh)) for (let i = 0; i < end; i++) this.mesh.insert(i);
     } else {
