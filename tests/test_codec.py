@@ -193,7 +193,7 @@ def test_small_byte_budgets_put_points_on_a_two_pixel_grid():
     assert {tuple(p) for p in res.points} == {tuple(p) for p in points}
     assert codec.read_info(codec.encode(img, points=100))["grid"] == 2
     assert codec.read_info(codec.encode(img, points=400))["grid"] == 1  # 2.4% of pixels
-    assert codec.read_info(codec.encode(img, points=100, rmse=1.0))["grid"] == 1
+    assert codec.read_info(codec.encode(img, points=100, rmse=30.0))["grid"] == 1
     line = refine(np.arange(81, dtype=np.uint8)[None] * 3 % 200, "MAE", points=20, grid=4)
     assert (line.points[2:, 0] % 4 == 0).all()
 
