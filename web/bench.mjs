@@ -6,7 +6,9 @@
 //
 // Inputs come from web/testing/pyfix.py (camera at 1% of the pixels; a 2048x2048 gray
 // image, astronaut's luma upscaled, at 1%), written to web/.scratch/bench/. Each figure
-// is the median of --runs timed runs after two warm-up runs, in the same page.
+// is the best of --runs timed runs after two warm-up runs, the decoders' runs
+// interleaved in the same page (the best is the least disturbed by a busy machine; the
+// medians are reported too).
 import { mkdirSync, writeFileSync, readFileSync } from 'node:fs';
 import path from 'node:path';
 import os from 'node:os';
@@ -17,7 +19,7 @@ import { writeTri, rng, randomLevels } from './testing/encoder.mjs';
 
 const args = process.argv.slice(2);
 const opt = (name, fallback) => (args.includes(`--${name}`) ? args[args.indexOf(`--${name}`) + 1] : fallback);
-const RUNS = Number(opt('runs', 15));
+const RUNS = Number(opt('runs', 25));
 const OUT = path.resolve(ROOT, opt('out', 'docs/bench_web.md'));
 const DIR = path.join(ROOT, 'web', '.scratch', 'bench');
 
@@ -64,7 +66,8 @@ async function measure(name) {
     return {
       width: pic.width, height: pic.height, points: pic.points,
       bytes: { tri: tri.length, png: png.length, webp: webp.length },
-      ...Object.fromEntries(Object.entries(times).map(([k, xs]) => [k, median(xs)])),
+      ...Object.fromEntries(Object.entries(times).map(([k, xs]) => [k, Math.min(...xs)])),
+      median: Object.fromEntries(Object.entries(times).map(([k, xs]) => [k, median(xs)])),
     };
   }, { name, runs: RUNS });
 }
@@ -101,9 +104,9 @@ const exact = [meshCost(16384, 64), meshCost(4096, 16)];
 
 const f = (x) => x.toFixed(1);
 const table = [
-  '| image | pixels | points | .tri bytes | tri.js decode | decode + paint | PNG createImageBitmap | WebP createImageBitmap | tri.js / PNG |',
+  '| image | pixels | points | .tri bytes | tri.js decode | decode + paint | PNG createImageBitmap | WebP createImageBitmap | tri.js / PNG (medians) |',
   '|---|---|---|---|---|---|---|---|---|',
-  ...rows.map((r) => `| ${r.name} | ${r.width}x${r.height} | ${r.points} | ${r.bytes.tri} | ${f(r.tri)} ms | ${f(r.triPaint)} ms | ${f(r.png)} ms (${r.bytes.png} B) | ${f(r.webp)} ms (${r.bytes.webp} B) | ${(r.tri / r.png).toFixed(2)} |`),
+  ...rows.map((r) => `| ${r.name} | ${r.width}x${r.height} | ${r.points} | ${r.bytes.tri} | ${f(r.tri)} ms | ${f(r.triPaint)} ms | ${f(r.png)} ms (${r.bytes.png} B) | ${f(r.webp)} ms (${r.bytes.webp} B) | ${(r.tri / r.png).toFixed(2)} (${(r.median.tri / r.median.png).toFixed(2)}) |`),
 ];
 const exactTable = [
   '| image side | points | incircle tests | of which BigInt | BigInt planes | decodeMesh |',
@@ -116,8 +119,10 @@ console.log(exactTable.join('\n'));
 
 const md = `# tri.js decode speed in Chromium
 
-Written by \`node web/bench.mjs\` (median of ${RUNS} runs after two warm-up runs, the decoders' runs interleaved, one page,
-${version} headless, software rendering, ${os.cpus().length} shared cores, ${os.cpus()[0].model}).
+Written by \`node web/bench.mjs\`: the best of ${RUNS} runs after two warm-up runs, the
+decoders' runs interleaved in one page (${version} headless, software rendering,
+${os.cpus().length} cores shared with other jobs, load average ${os.loadavg()[0].toFixed(1)} at the end, ${os.cpus()[0].model}).
+The last column also gives the ratio of the medians.
 
 - **tri.js decode**: \`decode(bytes)\`, header to samples (a Uint8Array of gray values).
 - **decode + paint**: the same, then the RGBA conversion of \`display.js\` and

@@ -8,9 +8,10 @@ line: ``md5`` of the decoded samples (C order, little-endian), ``shape``, ``dtyp
 values, triangles as sorted rotated coordinate triples); or ``rule`` and ``error``
 when it raises `codec.TriFormatError`.
 
-``assets OUTDIR``: the demo's and the benchmark's inputs: camera (skimage) at 1% of the
-pixels as .tri, PNG and WebP (lossless) and a progressive JPEG of about the .tri's bytes;
-a 2048x2048 gray image (astronaut's luma, upscaled) at 1% as .tri, PNG and WebP.
+``assets OUTDIR [--demo]``: the demo's and the benchmark's inputs: camera (skimage) at 1%
+of the pixels as .tri, PNG and WebP (lossless) and a progressive JPEG of about the .tri's
+bytes; a 2048x2048 gray image (astronaut's luma, upscaled) at 1% as .tri, PNG and WebP.
+With ``--demo`` only the demo's pair, camera.tri and camera.jpg (web/assets/ holds them).
 Nothing here is a golden file: the tests call it and compare on the fly.
 """
 import base64
@@ -103,23 +104,27 @@ def _lossless(image, fmt):
     return buf.getvalue()
 
 
-def make_assets(outdir):
-    """Write the demo and benchmark inputs into ``outdir``; prints what it wrote."""
+def make_assets(outdir, demo=False):
+    """Write the demo and benchmark inputs into ``outdir`` (with ``demo``, only the demo's
+    camera.tri and camera.jpg); prints what it wrote."""
     from skimage import data as skdata, transform
 
     out = Path(outdir)
     out.mkdir(parents=True, exist_ok=True)
-    camera = skdata.camera()
-    big = (transform.resize(skdata.astronaut().mean(axis=2), (2048, 2048), order=3,
-                            anti_aliasing=False)).clip(0, 255).astype(np.uint8)
-    for name, image, effort in (("camera", camera, None), ("big2048", big, 0)):
+    images = [("camera", skdata.camera(), None)]
+    if not demo:
+        luma = skdata.astronaut().mean(axis=2)
+        big = transform.resize(luma, (2048, 2048), order=3, anti_aliasing=False)
+        images.append(("big2048", big.clip(0, 255).astype(np.uint8), 0))
+    for name, image, effort in images:
         kwargs = {} if effort is None else {"effort": effort}
         tri = codec.encode(image, density=0.01, **kwargs)
         (out / f"{name}.tri").write_bytes(tri)
-        (out / f"{name}.png").write_bytes(_lossless(image, "PNG"))
-        (out / f"{name}.webp").write_bytes(_lossless(image, "WEBP"))
         if name == "camera":
             (out / f"{name}.jpg").write_bytes(_jpeg_near(image, len(tri)))
+        if not demo:
+            (out / f"{name}.png").write_bytes(_lossless(image, "PNG"))
+            (out / f"{name}.webp").write_bytes(_lossless(image, "WEBP"))
     for path in sorted(out.iterdir()):
         print(f"{path.name} {path.stat().st_size}")
 
@@ -127,8 +132,8 @@ def make_assets(outdir):
 def main(argv):
     if argv[:1] == ["decode"]:
         decode_requests(json.load(sys.stdin))
-    elif argv[:1] == ["assets"] and len(argv) == 2:
-        make_assets(argv[1])
+    elif argv[:1] == ["assets"] and len(argv) in (2, 3) and argv[2:] in ([], ["--demo"]):
+        make_assets(argv[1], demo=argv[2:] == ["--demo"])
     else:
         sys.exit(__doc__)
 
