@@ -198,6 +198,12 @@ test('sample types and YCoCg-R', () => {
   const big = decode(writeTri({ width: 2, height: 2, sampleCode: 1, step: 2 ** 30, offset: -(2 ** 33),
     residuals: [[0], [4], [9], [8]] }));
   assert.deepEqual([...big.pixels], [0, 0, 65535, 0]);
+  // YCoCg-R on samples near 2^62 (section 5: exact integers): Y = 2^31 + S a and
+  // Cg = 2^31 + S b cancel to G = 14, which binary64 samples would lose
+  const S = 2 ** 31 - 9, v = [-1073741726, 0, 2147483449];
+  const ycc = decode(writeTri({ width: 2, height: 2, channels: 3, transform: 1, step: S,
+    offset: 2 ** 31, residuals: [v, v, v, v] }));
+  assert.deepEqual([...ycc.pixels.slice(0, 3)], [0, 14, 0]);
 });
 
 test('the image size limit comes before any allocation', () => {
