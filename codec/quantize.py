@@ -33,18 +33,15 @@ class Quantizer:
     def inverse(self, coded):
         """Decoded samples of ``dtype`` from coded integers (h, w, channels).
 
-        ``offset + step * value``, rounded half up to integers for integer types, then
-        the inverse colour transform, then clipped to the type's range.
+        ``offset + step * value``: in binary64 for float types; for integer types in
+        exact integers (the header keeps them within 63 bits), then the inverse colour
+        transform, then clipped to the type's range.
         """
         coded = np.asarray(coded, np.int64)
         if self.dtype.kind == "f":
             out = (self.offset + self.step * coded.astype(np.float64)).astype(self.dtype)
         else:
-            if (self.step.is_integer() and self.offset.is_integer() and self.step < 2 ** 31
-                    and abs(self.offset) < 2 ** 31):  # exact in int64, no floats
-                values = coded * int(self.step) + int(self.offset)
-            else:
-                values = np.floor(self.offset + self.step * coded + 0.5).astype(np.int64)
+            values = coded * int(self.step) + int(self.offset)
             if self.transform == fmt.TRANSFORM_YCOCG_R:
                 values = ycocg_inverse(values)
             info = np.iinfo(self.dtype)
