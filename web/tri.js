@@ -85,9 +85,9 @@ class Cursor {
     return this.b[this.pos++];
   }
 
-  bytes(count) {
+  bytes(count) {  // a view: the header may be parsed again and again as it arrives
     if (this.n - this.pos < count) throw NEED;
-    const out = this.b.slice(this.pos, this.pos + count);
+    const out = this.b.subarray(this.pos, this.pos + count);
     this.pos += count;
     return out;
   }
@@ -178,6 +178,7 @@ function parseHeader(b, n, maxPixels) {
       throw new TriFormatError('header-crc', 'header CRC mismatch (the header is damaged)');
     }
     h.streamStart = cur.pos;
+    for (const chunk of h.chunks) chunk.data = chunk.data.slice();  // own copies, once
   } catch (e) {
     if (e === NEED) return null;
     throw e;
@@ -999,6 +1000,7 @@ export class TriDecoder {
     this.drawn = -1;       // points in the last picture
     this.coded = null;
     this.finished = false;
+    this.error = null;
   }
 
   get complete() { return this.finished; }
@@ -1014,8 +1016,14 @@ export class TriDecoder {
   }
 
   push(chunk) {
+    if (this.error) throw this.error;  // a broken file stays broken
     this._append(chunk instanceof Uint8Array ? chunk : new Uint8Array(chunk));
-    return this._update(true);
+    try {
+      return this._update(true);
+    } catch (e) {
+      this.error = e;
+      throw e;
+    }
   }
 
   _update(draw) {

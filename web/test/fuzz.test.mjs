@@ -131,6 +131,21 @@ test('hostile headers: no allocation before the size checks, none in proportion 
   assert.ok(process.memoryUsage().arrayBuffers - before < 4e6);
 });
 
+test('a big header arriving in small pieces is parsed in linear time; errors stick', () => {
+  const data = new Uint8Array(1 << 20).map((_, i) => i & 255);
+  const bytes = writeTri({ width: 8, height: 8, levels: [[9, 20]], chunks: [{ type: 'zbig', data }] });
+  const dec = new TriDecoder();
+  const t = performance.now();
+  let pic = null;
+  for (let k = 0; k < bytes.length; k += 1024) pic = dec.push(bytes.subarray(k, k + 1024)) ?? pic;
+  assert.ok(performance.now() - t < 2000);
+  assert.ok(dec.complete && pic && !pic.truncated);
+  assert.deepEqual(pic.chunks[0].data.subarray(0, 4), Uint8Array.from([0, 1, 2, 3]));
+  const bad = new TriDecoder();
+  assert.throws(() => bad.push(Uint8Array.from([0x89, 0x54, 0x52, 9])), (e) => e.rule === 'version');
+  assert.throws(() => bad.push(bytes), (e) => e.rule === 'version');
+});
+
 test('the slowest mutant', (t) => {
   assert.ok(slowest < 2000);
   t.diagnostic(`slowest mutant: ${slowest.toFixed(1)} ms`);

@@ -116,13 +116,18 @@ export function writeTri({
   if (chunks.length) {
     head.push(...varint(chunks.length));
     for (const { type, data } of chunks) {
-      head.push(...[...type].map((ch) => ch.charCodeAt(0)), ...varint(data.length), ...data);
+      head.push(...[...type].map((ch) => ch.charCodeAt(0)), ...varint(data.length));
+      for (const b of data) head.push(b);
     }
   }
   head.push(...varint(streamLength ?? stream.length));
   const headBytes = Uint8Array.from(head);
-  return Uint8Array.from([...headBytes, ...u32(crc32(headBytes)), ...stream,
-    ...u32(crc32(stream))]);
+  const out = new Uint8Array(headBytes.length + stream.length + 8);
+  out.set(headBytes);
+  out.set(u32(crc32(headBytes)), headBytes.length);
+  out.set(stream, headBytes.length + 4);
+  out.set(u32(crc32(stream)), out.length - 4);
+  return out;
 }
 
 /** Recompute both CRCs of a file whose header ends at `streamStart`. */
