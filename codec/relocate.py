@@ -19,8 +19,10 @@ Measured at equal point counts (camera, astronaut and coffee at 0.4-2 % of the p
 progressive prefixes somewhat worse (-0.2..-1.3 dB at the level before last).
 """
 import operator
+from concurrent.futures import ThreadPoolExecutor
 from collections import namedtuple
 
+import numba
 import numpy as np
 
 from . import delaunay, fit, refine
@@ -150,53 +152,86 @@ def _cached(sw, tris, k, moved, gen):
     return -1
 
 
-Sweep = namedtuple("Sweep", "px py vals img occ grid offsets mesh stack vtri star star2 stamp "
-                             "level rstamp rindex rslot slot ring region cand best bnd twins lmap "
-                             "lmesh bmesh "
-                             "lstack no_dirty no_flags A B X Xbest blk idx mom g ff cmom cg cff")
+SCRATCH = ("star", "star2", "ring", "rslot", "region", "cand", "best", "bnd", "twins", "lmap",
+           "lmesh", "bmesh", "lstack", "A", "B", "X", "Xbest", "blk", "idx", "mom", "g", "ff",
+           "cmom", "cg", "cff")
+Sweep = namedtuple("Sweep", ("px", "py", "vals", "img", "occ", "grid", "offsets", "mesh",
+                             "stack", "vtri", "stamp", "level", "rstamp", "rindex", "slot",
+                             "no_dirty", "no_flags") + SCRATCH)
 """What one sweep works on (built by `_new_sweep`).
 
 The points ``px, py``, their values ``vals`` and the pixel owners ``occ`` are the
-relocation's state, ``img`` the image; the rest is scratch: the sweep's triangulation
-``mesh``, kept current as vertices move, with a triangle of each vertex ``vtri`` (and
-``star, star2`` for the triangles around one), the visited vertex's rings (``ring``,
-with ``stamp``/``level`` per vertex) and region (``region``, its mesh triangles
-``rslot``, ``rstamp``/``rindex`` per mesh triangle, ``slot`` the free-vertex index of a
-vertex or -1, its boundary half-edges ``bnd``, the new triangles' twins ``twins``), a candidate's triangles ``cand`` (the
-best one's ``best``) of the local meshes ``bmesh`` (the 3-ring without the vertex) and
+relocation's state, ``img`` the image. Shared by all workers: the sweep's triangulation
+``mesh``, kept current as vertices move, a triangle of each vertex ``vtri``, and per
+vertex or mesh triangle the marks of a visit (``stamp``/``level``: its rings,
+``rstamp``/``rindex``: its region R, ``slot``: the free-vertex index or -1). The
+`SCRATCH` fields are one worker's (in `_new_sweep`'s tuple, stacked along a first axis
+of workers; `_worker` takes one): the triangles around a vertex ``star, star2``, the
+visited vertex's rings ``ring``, region ``region`` (its mesh triangles ``rslot``, its
+boundary half-edges ``bnd``), a candidate's triangles ``cand`` (the best one's ``best``,
+their twins ``twins``) of the local meshes ``bmesh`` (the 3-ring without the vertex) and
 ``lmesh`` (with the candidate; ``lmap``: local to global index), the normal equations
-``A, B``, the solution ``X`` and best one ``Xbest``, one triangle's block ``blk`` of them and
-its vertices ``idx``, its pixel sums ``mom, g,
-ff`` and the region's ``cmom, cg, cff``.
+``A, B``, the solution ``X`` and best one ``Xbest``, one triangle's block ``blk`` and its
+vertices ``idx``, its pixel sums ``mom, g, ff`` and the region's ``cmom, cg, cff``.
 """
 
 
-def _new_sweep(px, py, vals, img, occ, grid, offsets):
+def _new_sweep(px, py, vals, img, occ, grid, offsets, workers):
     n, channels = len(px), img.shape[2]
     mesh = delaunay.empty_mesh(n)
-    lmesh = delaunay.empty_mesh(MAX_LOCAL + 8)
+
+    def each(shape, dtype=np.float64):
+        return np.empty((workers,) + shape, dtype)
+
+    def meshes():
+        one = delaunay.empty_mesh(MAX_LOCAL + 8)
+        return delaunay.Mesh(**{name: np.repeat(getattr(one, name)[None], workers, 0)
+                                for name in one._fields})
+
+    lmesh = meshes()
     return Sweep(
         px=px, py=py, vals=vals, img=img, occ=occ, grid=grid, offsets=offsets,
-        mesh=mesh, stack=delaunay.flip_stack(mesh),
-        vtri=np.zeros(n, np.int64), star=np.empty(MAX_REGION, np.int64),
-        star2=np.empty(MAX_REGION, np.int64),
+        mesh=mesh, stack=delaunay.flip_stack(mesh), vtri=np.zeros(n, np.int64),
         stamp=np.zeros(n, np.int64), level=np.zeros(n, np.int64),
         rstamp=np.zeros(2 * n, np.int64), rindex=np.zeros(2 * n, np.int64),
-        rslot=np.empty(MAX_REGION, np.int64), slot=np.full(n, -1, np.int64),
-        ring=np.empty(MAX_LOCAL, np.int64),
-        region=np.empty((MAX_REGION, 3), np.int64), cand=np.empty((MAX_REGION, 3), np.int64),
-        best=np.empty((MAX_REGION, 3), np.int64), bnd=np.empty((3 * MAX_REGION, 3), np.int64),
-        twins=np.empty(3 * MAX_REGION, np.int64),
-        lmap=np.empty(MAX_LOCAL + 8, np.int64),
-        lmesh=lmesh, bmesh=delaunay.empty_mesh(MAX_LOCAL + 8),
-        lstack=delaunay.flip_stack(lmesh), no_dirty=np.empty(0, np.int64),
-        no_flags=np.empty(0, np.bool_),
-        A=np.empty((MAX_FREE, MAX_FREE)), B=np.empty((MAX_FREE, channels)),
-        X=np.empty((MAX_FREE, channels)), Xbest=np.empty((MAX_FREE, channels)),
-        blk=np.empty((3, 3)), idx=np.empty(3, np.int64),
-        mom=np.empty(6), g=np.empty((3, channels)), ff=np.empty(channels),
-        cmom=np.empty((MAX_REGION, 6)), cg=np.empty((MAX_REGION, 3, channels)),
-        cff=np.empty((MAX_REGION, channels)))
+        slot=np.full(n, -1, np.int64),
+        no_dirty=np.empty(0, np.int64), no_flags=np.empty(0, np.bool_),
+        star=each((MAX_REGION,), np.int64), star2=each((MAX_REGION,), np.int64),
+        ring=each((MAX_LOCAL,), np.int64), rslot=each((MAX_REGION,), np.int64),
+        region=each((MAX_REGION, 3), np.int64), cand=each((MAX_REGION, 3), np.int64),
+        best=each((MAX_REGION, 3), np.int64), bnd=each((3 * MAX_REGION, 3), np.int64),
+        twins=each((3 * MAX_REGION,), np.int64), lmap=each((MAX_LOCAL + 8,), np.int64),
+        lmesh=lmesh, bmesh=meshes(),
+        lstack=each((len(delaunay.flip_stack(delaunay.empty_mesh(MAX_LOCAL + 8))),),
+                    np.int64),
+        A=each((MAX_FREE, MAX_FREE)), B=each((MAX_FREE, channels)),
+        X=each((MAX_FREE, channels)), Xbest=each((MAX_FREE, channels)),
+        blk=each((3, 3)), idx=each((3,), np.int64),
+        mom=each((6,)), g=each((3, channels)), ff=each((channels,)),
+        cmom=each((MAX_REGION, 6)), cg=each((MAX_REGION, 3, channels)),
+        cff=each((MAX_REGION, channels)))
+
+
+@jit
+def _mesh_of(meshes, j):
+    return delaunay.Mesh(px=meshes.px[j], py=meshes.py[j], tri=meshes.tri[j],
+                         half=meshes.half[j], count=meshes.count[j])
+
+
+@jit
+def _worker(sw, j):
+    """The sweep with worker ``j``'s scratch (the shared fields as they are)."""
+    return Sweep(
+        px=sw.px, py=sw.py, vals=sw.vals, img=sw.img, occ=sw.occ, grid=sw.grid,
+        offsets=sw.offsets, mesh=sw.mesh, stack=sw.stack, vtri=sw.vtri, stamp=sw.stamp,
+        level=sw.level, rstamp=sw.rstamp, rindex=sw.rindex, slot=sw.slot,
+        no_dirty=sw.no_dirty, no_flags=sw.no_flags,
+        star=sw.star[j], star2=sw.star2[j], ring=sw.ring[j], rslot=sw.rslot[j],
+        region=sw.region[j], cand=sw.cand[j], best=sw.best[j], bnd=sw.bnd[j],
+        twins=sw.twins[j], lmap=sw.lmap[j], lmesh=_mesh_of(sw.lmesh, j),
+        bmesh=_mesh_of(sw.bmesh, j), lstack=sw.lstack[j], A=sw.A[j], B=sw.B[j], X=sw.X[j],
+        Xbest=sw.Xbest[j], blk=sw.blk[j], idx=sw.idx[j], mom=sw.mom[j], g=sw.g[j],
+        ff=sw.ff[j], cmom=sw.cmom[j], cg=sw.cg[j], cff=sw.cff[j])
 
 
 @jit_inline
@@ -574,35 +609,135 @@ def _triangulate(sw, order):
     return True
 
 
-@jit
-def _sweep(sw, order):
-    """Visit every vertex but the corners once, in index order, and make its best move.
+@jit_noalloc
+def _inside(sw, v, strip, depth):
+    """Do the vertices within ``depth`` rings of ``v`` all lie in its strip?
 
-    The mesh is triangulated once (points inserted in ``order``); a move replaces the
-    triangles over R in it, so every visit sees the current mesh and values. Returns the
-    number of moves, or -1 if the triangulation failed.
-    """
-    if not _triangulate(sw, order):
-        return -1
-    sw.stamp[:] = 0
-    sw.rstamp[:] = 0
-    gen = 0
+    Marks them in ``sw.stamp`` with ``-(v + 1)``, a value no visit uses; a vertex of
+    another strip is not marked (another worker may be marking it)."""
+    gen = -(v + 1)
+    ring, stamp, level, tri = sw.ring, sw.stamp, sw.level, sw.mesh.tri
+    ring[0] = v
+    stamp[v] = gen
+    level[v] = 0
+    count, head = 1, 0
+    while head < count:
+        u = ring[head]
+        head += 1
+        if level[u] >= depth:
+            continue
+        ntri = _star(sw.mesh, sw.vtri, u, sw.star)
+        if ntri < 0:
+            return False
+        for k in range(ntri):
+            t = sw.star[k]
+            for i in range(3):
+                w = tri[3 * t + i]
+                if strip[w] != strip[v]:
+                    return False
+                if stamp[w] != gen:
+                    if count >= ring.shape[0]:
+                        return False
+                    stamp[w] = gen
+                    level[w] = level[u] + 1
+                    ring[count] = w
+                    count += 1
+    return True
+
+
+@jit_noalloc
+def _visit(sw, v):
+    """Move vertex ``v`` to its best candidate, if any lowers the error; 1 if it moved.
+
+    ``v + 1`` marks the visit's rings and region (distinct from every other visit's)."""
+    gen = v + 1
+    moved = 0
+    cnt = _rings(sw, v, gen, 3)
+    if cnt < 0:
+        return 0
+    nfree, nreg, area = _free_region(sw, cnt, gen)
+    if nfree >= 0:
+        e_old = _region_fit(sw, sw.region, nreg, nfree, True, v, gen)
+        # singular: no baseline to compare moves against
+        if np.isfinite(e_old) and _base_mesh(sw, v, cnt):
+            x, y, ncand = _best_move(sw, v, nfree, e_old, gen, area)
+            if x >= 0 and ncand == nreg and _move(sw, v, cnt, x, y, nreg, gen):
+                moved = 1
+    _release(sw.ring, cnt, sw.slot)
+    return moved
+
+
+@jit
+def _visit_strip(sw, k, s, strip, members, bounds, waits):
+    """Visit the vertices of strip ``s`` in index order with worker ``k``'s scratch,
+    but those whose 4 rings leave the strip (set in ``waits``); the number of moves."""
+    wk = _worker(sw, k)
+    moved = 0
+    for q in range(bounds[s], bounds[s + 1]):
+        v = members[q]
+        if _inside(wk, v, strip, 4):
+            moved += _visit(wk, v)
+        else:
+            waits[v] = True
+    return moved
+
+
+@jit
+def _visit_marked(sw, marked):
+    """Visit the vertices with ``marked`` set, in index order; the number of moves."""
+    wk = _worker(sw, 0)
     moved = 0
     for v in range(4, sw.px.shape[0]):
-        gen += 1
-        cnt = _rings(sw, v, gen, 3)
-        if cnt < 0:
-            continue
-        nfree, nreg, area = _free_region(sw, cnt, gen)
-        if nfree >= 0:
-            e_old = _region_fit(sw, sw.region, nreg, nfree, True, v, gen)
-            # singular: no baseline to compare moves against
-            if np.isfinite(e_old) and _base_mesh(sw, v, cnt):
-                x, y, ncand = _best_move(sw, v, nfree, e_old, gen, area)
-                if x >= 0 and ncand == nreg and _move(sw, v, cnt, x, y, nreg, gen):
-                    moved += 1
-        _release(sw.ring, cnt, sw.slot)
+        if marked[v]:
+            moved += _visit(wk, v)
     return moved
+
+
+@jit
+def _start_sweep(sw, order):
+    """Triangulate (points inserted in ``order``) and clear the visits' marks."""
+    sw.stamp[:] = 0
+    sw.rstamp[:] = 0
+    return _triangulate(_worker(sw, 0), order)
+
+
+def _sweep(sw, order, strip, members, bounds, pool):
+    """Visit every vertex but the corners once and make its best move; the number of
+    moves, or -1 if the triangulation failed.
+
+    The mesh is triangulated once; a move replaces the triangles over R in it, so every
+    visit sees the current mesh and values. With 3 strips or more (``strip`` of each
+    vertex, ``members[bounds[s]:bounds[s + 1]]`` the vertices of strip s by index), the
+    even strips are visited at the same time (threads of ``pool``), then the odd ones,
+    each in index order; a vertex whose 4 rings leave its strip waits for the last,
+    sequential, visits in index order. Visits in strips two apart touch disjoint data
+    (a visit reads 3 rings around its vertex, its move changes only triangles of its
+    3-ring), so the result is the same for any number of threads.
+    """
+    if not _start_sweep(sw, order):
+        return -1
+    strips = len(bounds) - 1
+    waits = np.zeros(len(sw.px), np.bool_)
+    moved = 0
+    if strips < 3:
+        waits[4:] = True
+    else:
+        for phase in range(2):
+            jobs = [(k, 2 * k + phase) for k in range((strips - phase + 1) // 2)]
+            moved += sum(pool.map(lambda job: _visit_strip(sw, job[0], job[1], strip, members,
+                                                           bounds, waits), jobs))
+    return moved + _visit_marked(sw, waits)
+
+
+def _strips(width, height, n):
+    """How many vertical strips a sweep visits in parallel (fewer than 3: none).
+
+    Strips at least 24 mean vertex spacings wide (so that most vertices' 4 rings stay
+    inside theirs) and at most 8: the count depends on the image, not on the machine.
+    """
+    spacing = np.sqrt(width * height / n)
+    count = int(width // max(24.0 * spacing, width / 8.0))
+    return count if count >= 3 else 1
 
 
 def _offsets(radius):
@@ -691,15 +826,20 @@ def relocate(image, points, grid=1, passes=3, radius=1):
         return pts
 
     vals = img[py, px].astype(np.float64)  # the first fit's start; then the last fit
-    sw = _new_sweep(px, py, vals, img, occ, grid, _offsets(radius))
+    strips = _strips(width, height, n)
+    sw = _new_sweep(px, py, vals, img, occ, grid, _offsets(radius), max(1, (strips + 1) // 2))
     bits = max(1, int(max(width, height) - 1).bit_length())
-    for _ in range(passes):
-        sw.vals[:] = fit.delaunay_fit(np.stack([px, py], 1), img, sw.vals)[1]
-        # a Hilbert order makes the triangulation's point location walks short
-        order = 4 + np.argsort(delaunay.hilbert_keys(px[4:], py[4:], bits), kind="stable")
-        moved = _sweep(sw, order)
-        if moved < 0:  # cannot happen for distinct points inside: keep what we have
-            break
-        if moved == 0:  # the next pass would see the same mesh and values
-            break
+    with ThreadPoolExecutor(max(1, min(numba.get_num_threads(), (strips + 1) // 2))) as pool:
+        for _ in range(passes):
+            sw.vals[:] = fit.delaunay_fit(np.stack([px, py], 1), img, sw.vals)[1]
+            # a Hilbert order makes the triangulation's point location walks short
+            order = 4 + np.argsort(delaunay.hilbert_keys(px[4:], py[4:], bits), kind="stable")
+            strip = px * strips // width
+            members = 4 + np.argsort(strip[4:], kind="stable")
+            bounds = np.searchsorted(strip[members], np.arange(strips + 1))
+            moved = _sweep(sw, order, strip, members, bounds, pool)
+            # < 0 cannot happen for distinct points inside: keep what we have; after a
+            # pass without moves the next would see the same mesh and values
+            if moved <= 0:
+                break
     return np.stack([px, py], 1)

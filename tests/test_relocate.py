@@ -1,11 +1,13 @@
 from pathlib import Path
 
+import numba
 import numpy as np
 import pytest
 from PIL import Image
 
 import naive
 from codec import delaunay, fit, refine
+from codec import relocate as relocate_module
 from codec.relocate import relocate
 
 DATA = Path(__file__).parent / "data"
@@ -107,6 +109,25 @@ def test_deterministic_and_input_untouched():
     first = relocate(image, points, passes=3, radius=2)
     np.testing.assert_array_equal(points, copy)
     np.testing.assert_array_equal(relocate(image, points, passes=3, radius=2), first)
+
+
+def test_strips_in_parallel_give_the_same_points_for_any_thread_count():
+    image = np.tile(moon(), (2, 4, 1))  # 128 x 256: wide enough for parallel strips
+    points = refined(image, 6000)
+    h, w = image.shape[:2]
+    assert relocate_module._strips(w, h, len(points)) >= 3
+    before = numba.get_num_threads()
+    try:
+        runs = []
+        for threads in sorted({1, min(2, numba.config.NUMBA_NUM_THREADS)}):
+            numba.set_num_threads(threads)
+            runs.append(relocate(image, points, passes=2, radius=2))
+    finally:
+        numba.set_num_threads(before)
+    assert (runs[0] != points).any()
+    check_valid(runs[0], points, image, 1, 2 * 2)
+    for run in runs[1:]:
+        np.testing.assert_array_equal(run, runs[0])
 
 
 def test_two_dimensional_image_is_one_channel():
