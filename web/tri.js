@@ -571,15 +571,16 @@ class Mesh {
 // edges they meet at the middle vertex, on whose row both give the same bound. Each
 // edge is walked down from its upper end, where its crossing is exact, by integer steps.
 
-const SIDES = new Float64Array(16);  // lo edges 0, 1 then hi edges 2, 3: x, y, step, srem, m, y end
+// lo edges at 0 and 4, hi edges at 8 and 12, in row order; per edge: x and y of its upper
+// end, the per-row step of its crossing (whole part), then srem * 65536 + m
+const SIDES = new Float64Array(16);
 
 /** Record edge u -> v (not horizontal) on its side; returns the side's new count. */
 function addEdge(base, count, ux, uy, vx, vy) {
   const dy = vy - uy, m = Math.abs(dy), s = dy > 0 ? vx - ux : ux - vx;
   const step = floorDiv(s, m);
   const top = dy > 0 ? 0 : 1;  // which end is upper
-  let k = base + 4 * count;  // four doubles an edge: x, y, step * m + srem packed below
-  // keep edges of a side in row order
+  let k = base + 4 * count;
   const ey = top === 0 ? uy : vy;
   if (count === 1 && ey < SIDES[base + 1]) {
     for (let i = 0; i < 4; i++) SIDES[base + 4 + i] = SIDES[base + i];
