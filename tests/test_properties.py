@@ -183,3 +183,17 @@ def test_int16_psnr_peak_is_the_whole_range():
     assert quantize.default_peak(wide.dtype, wide) == 60000.0
     from codec import refine
     assert refine.default_peak is quantize.default_peak  # one rule, one place
+
+
+def test_a_short_coverage_guided_fuzzing_pass_finds_nothing(tmp_path):
+    """tools/fuzz_atheris.py for a few seconds: no exception but TriFormatError, no hang."""
+    pytest.importorskip("atheris")
+    import subprocess
+    import sys
+    from pathlib import Path
+    tool = Path(__file__).resolve().parent.parent / "tools" / "fuzz_atheris.py"
+    run = subprocess.run([sys.executable, str(tool), "-runs=3000", "-max_total_time=15",
+                          "-timeout=10", "-rss_limit_mb=3000", "-seed=1"],
+                         cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr[-3000:]
+    assert "Done" in run.stderr and not list(tmp_path.glob("crash-*"))
