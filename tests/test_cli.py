@@ -310,3 +310,16 @@ def test_version_and_examples_in_every_help(runner, command):
     assert result.exit_code == 0 and "0." in result.output
     result = runner.invoke(command, ["--help"])
     assert result.exit_code == 0 and "Examples:" in result.output
+
+
+def test_sixteen_bit_rgb_png_is_coded_losslessly_at_full_depth(runner, tmp_path):
+    imagecodecs = pytest.importorskip("imagecodecs")
+    rng = np.random.default_rng(2)
+    arr = rng.integers(0, 65536, (12, 10, 3)).astype(np.uint16)
+    src, tri = tmp_path / "rgb16.png", tmp_path / "rgb16.tri"
+    src.write_bytes(imagecodecs.png_encode(arr))
+    result = runner.invoke(cli.encode, [str(src), "-o", str(tri), "-q", "--max-error", "0"])
+    assert result.exit_code == 0, result.output
+    np.testing.assert_array_equal(codec.decode(tri.read_bytes()), arr)
+    result = runner.invoke(cli.info, [str(tri), "--compare", str(src)])
+    assert "max error 0" in result.output and "(peak 65535)" in result.output
