@@ -165,6 +165,14 @@ def _outcome(data):
     return outcome, seconds, peak
 
 
+def _measured(data, hostile):
+    """`_outcome` of ``data``; a hostile file is decoded once before, so that the time
+    is the decode's, not numba's first load of its kernels for that sample type."""
+    if hostile:
+        _outcome(data)
+    return _outcome(data)
+
+
 def report(per_class, seed, path):
     """Decode ``per_class`` mutants of each kind and the hand-made hostile files; write
     the table of outcomes, slowest and largest decodes to ``path`` (markdown)."""
@@ -176,13 +184,16 @@ def report(per_class, seed, path):
                        for _ in range(per_class)]) for kind, name in enumerate(MUTATIONS)]
     classes.append(("truncated at every offset", [f[:cut] for f in files
                                                    for cut in range(len(f))]))
+    hostile = {name for name, _ in hostile_files()}
     classes += [(name, [data]) for name, data in hostile_files()]
+    for data in files:
+        _outcome(data)  # numba loads its kernels
     rows = []
     total = 0
     for name, inputs in classes:
         outcomes, slowest, largest = Counter(), (0.0, 0), (0, 0)
         for data in inputs:
-            outcome, seconds, peak = _outcome(data)
+            outcome, seconds, peak = _measured(data, name in hostile)
             outcomes[outcome] += 1
             slowest = max(slowest, (seconds, len(data)))
             largest = max(largest, (peak, len(data)))
@@ -200,8 +211,9 @@ inputs): each input goes through `codec.decode` (default limit of {fmt.MAX_PIXEL
 Mutants are made from the six small files of `tools/fuzz.py` (gray, RGB, 16-bit, float, a
 line, 1x1); the hand-made files are `fuzz.hostile_files()`. Memory is the peak traced by
 `tracemalloc` during the decode (numpy's arrays; numba's few temporaries are not traced),
-and the last column its ratio to the input's size. Any outcome other than a decode or a
-`TriFormatError` would be listed as BUG. The coverage-guided fuzzer is
+and the last column its ratio to the input's size (a 4096x4096 8-bit picture is 16 MiB, in
+RGBA float64 512 MiB). Hand-made files are timed on their second decode. Any outcome other
+than a decode or a `TriFormatError` would be listed as BUG. The coverage-guided fuzzer is
 `tools/fuzz_atheris.py`.
 
 {md_table(["class", "inputs", "outcomes", "slowest decode (its size)",
