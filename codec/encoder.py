@@ -7,7 +7,8 @@ from . import entropy, fit, quantize, raster, relocate
 from . import format as fmt
 from .mesh import ProgressiveMesh
 from .metrics import METRICS, metric_id
-from .refine import Refiner, default_peak
+from .decoder import decode
+from .refine import Refiner
 
 DEFAULT_METRIC = "SVS"  # best or near-best PSNR at 0.1 bpp on camera, astronaut, coffee, moon
 BOUNDED_METRIC = "MAE"  # for max-error bounds: 1.5x fewer points than SVS on the DEM at E=20
@@ -91,7 +92,8 @@ class _Targets:
     """Error targets in sample units and the check of a decoded image against them."""
 
     def __init__(self, image, rmse, psnr, max_error):
-        self.peak = default_peak(image.dtype, image)
+        self.peak = quantize.default_peak(image.dtype, image)
+        self.asked = {"rmse": rmse, "psnr": psnr, "max_error": max_error}
         self.rmse = rmse
         if psnr is not None:
             from_psnr = self.peak / 10.0 ** (psnr / 20.0)
@@ -99,13 +101,41 @@ class _Targets:
         self.max_error = max_error
 
     def met(self, original, decoded):
+        return not self.missed(original, decoded)
+
+    def missed(self, original, decoded):
+        """The targets ``decoded`` misses, each as ``"name=asked (got measured)"``."""
         err = decoded.astype(np.float64) - original.astype(np.float64)
-        if self.max_error is not None and np.abs(err).max() > self.max_error:
-            return False
-        return self.rmse is None or np.sqrt(np.mean(err * err)) <= self.rmse
+        worst = float(np.abs(err).max())
+        rmse = float(np.sqrt(np.mean(err * err)))
+        psnr = 20 * np.log10(self.peak / rmse) if rmse > 0 else np.inf
+        measured = {"max_error": worst, "rmse": rmse, "psnr": psnr}
+        out = []
+        for name, asked in self.asked.items():
+            if asked is None:
+                continue
+            # a PSNR is checked as its RMSE, the quantity the refinement steers
+            miss = rmse > self.peak / 10.0 ** (asked / 20.0) if name == "psnr" \
+                else measured[name] > asked
+            if miss:
+                out.append(f"{name}={asked:g} (the file gets {measured[name]:.4g})")
+        return out
 
     def any(self):
         return self.rmse is not None or self.max_error is not None
+
+    def check(self, original, decoded, budgets):
+        """Raise ValueError naming the budget that won if ``decoded`` misses a target."""
+        missed = self.missed(original, decoded)
+        if not missed:
+            return
+        rules = {name: value for name, value in budgets.items() if value is not None}
+        if rules:
+            given = " and ".join(f"{name}={value:g}" for name, value in rules.items())
+            dropped = " and ".join(m.split("=")[0] for m in missed)
+            raise ValueError(f"{given} cannot meet {', '.join(missed)}: the budget wins; "
+                             f"raise {' or '.join(rules)} or drop {dropped}")
+        raise ValueError(f"cannot meet {', '.join(missed)} even with every pixel")
 
 
 def _validate(points, density, rmse, psnr, max_error, max_bytes, effort, levels):
@@ -206,7 +236,11 @@ def encode(image, *, metric=None, points=None, density=None, rmse=None, psnr=Non
     res = refiner.result()
     prefixes = _Prefixes(res, coded, image, quantizer, targets, metric_id(metric), grid,
                          fitted=max_error is None, levels=levels, chunks=list(chunks))
-    return prefixes.best(max_bytes, int(effort))
+    data = prefixes.best(max_bytes, int(effort))
+    if targets.any():  # a bound asked for holds on every sample, or the call fails
+        targets.check(image, decode(data, max_pixels=None),
+                      {"points": points, "density": density, "max_bytes": max_bytes})
+    return data
 
 
 @dataclasses.dataclass(frozen=True)
