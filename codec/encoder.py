@@ -20,10 +20,15 @@ puts new points on a 2-pixel grid: positions then cost about 2 bits less, which 
 camera and astronaut (gray), grid 2 against grid 1: +0.5-1.1 dB at 0.03-0.05 bpp,
 -0.05..+0.2 dB at 0.1 bpp (0.7% expected), -0.5 dB at 0.15 bpp (1.1%)."""
 TYPICAL_BITS_PER_POINT = 14  # to guess the points a byte budget buys (12-16 measured)
-LEVEL_GROWTH = 8.0  # camera at 1%: x2 levels cost 9.9% more than one level, x4 6.8%, x8 5.7%
+LEVEL_GROWTH = 8.0
+"""Points grow 8x a level. Finer schedules cost more bytes at equal points (which level a
+point is in is information; `tools/bench_format.py` measures it), and since a partial
+level draws too they gain little: on camera at 6 KB, x2 cost 0.25 dB on the whole file
+for -1.3 to +0.75 dB at prefixes of 17-50% of it."""
 FIRST_LEVEL = 16
-"""Fewest points of the level after the corners. A level costs bytes of its own (its
-chunk, the coder's flush, and which level each point is in); levels counted down from
+"""Fewest points of the level after the corners. A level costs bytes of its own (which
+level each point is in is information; in format 3 also a chunk and a coder flush, when
+this was measured); levels counted down from
 the last one, with none smaller than this, gave +0.1-0.3 dB at 0.05 bpp and +0.0-0.04 dB
 at 0.1 bpp on camera, astronaut, coffee and moon (`max_bytes`), against levels counted up
 from the corners (whose last level held 50-90% of the points)."""
