@@ -71,7 +71,7 @@ def _encode_file(src, dst, options, show_progress, keep_metadata=True):
     bar = None
     if show_progress:
         total = options.get("points") or int(round(
-            (options.get("density") or 0.01) * image.shape[0] * image.shape[1]))
+            (options.get("density") or encoder.DEFAULT_DENSITY) * image.shape[0] * image.shape[1]))
         bar = click.progressbar(length=total, label=os.path.basename(src), file=sys.stderr)
         bar.__enter__()
     try:

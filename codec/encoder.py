@@ -8,7 +8,7 @@ from . import format as fmt
 from .mesh import ProgressiveMesh
 from .metrics import METRICS, metric_id
 from .decoder import decode
-from .refine import Refiner
+from .refine import Refiner, point_budget
 
 DEFAULT_METRIC = "SVS"  # best or near-best PSNR at 0.1 bpp on camera, astronaut, coffee, moon
 BOUNDED_METRIC = "MAE"  # for max-error bounds: 1.5x fewer points than SVS on the DEM at E=20
@@ -19,6 +19,7 @@ puts new points on a 2-pixel grid: positions then cost about 2 bits less, which 
 20-25% more points in the same bytes. Measured with relocation (`DEFAULT_EFFORT`) on
 camera and astronaut (gray), grid 2 against grid 1: +0.5-1.1 dB at 0.03-0.05 bpp,
 -0.05..+0.2 dB at 0.1 bpp (0.7% expected), -0.5 dB at 0.15 bpp (1.1%)."""
+DEFAULT_DENSITY = 0.01  # the share of the pixels kept when no rule is given
 TYPICAL_BITS_PER_POINT = 14  # to guess the points a byte budget buys (12-16 measured)
 LEVEL_GROWTH = 8.0
 """Points grow 8x a level. Finer schedules cost more bytes at equal points (which level a
@@ -194,7 +195,7 @@ def encode(image, *, metric=None, points=None, density=None, rmse=None, psnr=Non
     progress : callable, optional
         Called with the number of points chosen so far.
 
-    With no rule at all the encoder stops at 1% of the pixels.
+    With no rule at all the encoder keeps `DEFAULT_DENSITY` of the pixels.
     """
     _validate(points, density, rmse, psnr, max_error, max_bytes, effort, levels)
     image = quantize.check_image(image)
@@ -204,13 +205,9 @@ def encode(image, *, metric=None, points=None, density=None, rmse=None, psnr=Non
     height, width = image.shape[:2]
     n_pixels = width * height
     n_corners = len(fmt.corners(width, height))
-    budget = n_pixels
-    if points is not None:
-        budget = min(budget, int(points))
-    if density is not None:
-        budget = min(budget, max(1, int(round(density * n_pixels))))
     if points is None and density is None and not targets.any() and max_bytes is None:
-        budget = max(1, int(round(0.01 * n_pixels)))
+        density = DEFAULT_DENSITY
+    budget = point_budget(n_pixels, points, density)
     budget = max(budget, n_corners)
     bytes_only = max_bytes is not None and points is None and density is None
     if bytes_only:

@@ -345,17 +345,23 @@ def image3(image):
     return arr
 
 
-def _targets(f, points, density, rmse, psnr, max_error, peak):
-    """Point budget, target SSE and target max error in the image's units (-1: none)."""
-    height, width, channels = f.shape
-    n_pixels = height * width
+def point_budget(n_pixels, points=None, density=None):
+    """The most points a count and a fraction of the pixels allow (all pixels if neither)."""
     budget = n_pixels
     if points is not None:
         budget = min(budget, int(points))
     if density is not None:
-        if not 0.0 < density <= 1.0:
-            raise ValueError(f"density must be in (0, 1], got {density}")
         budget = min(budget, max(1, int(round(density * n_pixels))))
+    return budget
+
+
+def _targets(f, points, density, rmse, psnr, max_error, peak):
+    """Point budget, target SSE and target max error in the image's units (-1: none)."""
+    height, width, channels = f.shape
+    n_pixels = height * width
+    if density is not None and not 0.0 < density <= 1.0:
+        raise ValueError(f"density must be in (0, 1], got {density}")
+    budget = point_budget(n_pixels, points, density)
     if budget < 1:
         raise ValueError(f"point budget must be at least 1, got {budget}")
     target_rmse = -1.0
