@@ -594,21 +594,6 @@ def _move(sw, v, cnt, x, y, nreg, gen):
     return True
 
 
-@jit
-def _triangulate(sw, order):
-    """The mesh of the current points (inserted in ``order``, the corners' 4 first),
-    and a triangle of each vertex; False if the triangulation failed."""
-    mesh = sw.mesh
-    init_rectangle(mesh, sw.occ.shape[1], sw.occ.shape[0])
-    mesh.px[:] = sw.px
-    mesh.py[:] = sw.py
-    if insert_all(mesh, order, sw.stack) != delaunay.OK:
-        return False
-    for e in range(3 * mesh.count[1]):
-        sw.vtri[mesh.tri[e]] = e // 3
-    return True
-
-
 @jit_noalloc
 def _inside(sw, v, strip, depth):
     """Do the vertices within ``depth`` rings of ``v`` all lie in its strip?
@@ -668,65 +653,64 @@ def _visit(sw, v):
 
 
 @jit
-def _visit_strip(sw, k, s, strip, members, bounds, waits):
-    """Visit the vertices of strip ``s`` in index order with worker ``k``'s scratch,
-    but those whose 4 rings leave the strip (set in ``waits``); the number of moves."""
+def _visit_all(sw, k, vertices, strip, waits):
+    """Visit ``vertices`` in order with worker ``k``'s scratch; the number of moves.
+
+    With ``waits`` given (not empty), a vertex whose 4 rings leave its ``strip`` is not
+    visited but set in it."""
     wk = _worker(sw, k)
     moved = 0
-    for q in range(bounds[s], bounds[s + 1]):
-        v = members[q]
-        if _inside(wk, v, strip, 4):
+    for v in vertices:
+        if waits.shape[0] == 0 or _inside(wk, v, strip, 4):
             moved += _visit(wk, v)
         else:
             waits[v] = True
     return moved
 
 
-@jit
-def _visit_marked(sw, marked):
-    """Visit the vertices with ``marked`` set, in index order; the number of moves."""
-    wk = _worker(sw, 0)
-    moved = 0
-    for v in range(4, sw.px.shape[0]):
-        if marked[v]:
-            moved += _visit(wk, v)
-    return moved
-
-
-@jit
-def _start_sweep(sw, order):
-    """Triangulate (points inserted in ``order``) and clear the visits' marks."""
+def _triangulate(sw, order):
+    """The sweep's mesh of the current points (inserted in ``order``, the corners' 4
+    first), a triangle of each vertex and no visit marks; False if it failed."""
+    mesh = sw.mesh
+    delaunay.init_rectangle(mesh, sw.occ.shape[1], sw.occ.shape[0])
+    mesh.px[:] = sw.px
+    mesh.py[:] = sw.py
+    if delaunay.insert_all(mesh, order, sw.stack) != delaunay.OK:
+        return False
+    tri = mesh.tri[:3 * mesh.count[1]]
+    sw.vtri[:] = -1
+    np.maximum.at(sw.vtri, tri, np.arange(len(tri)) // 3)  # each vertex's last triangle
     sw.stamp[:] = 0
     sw.rstamp[:] = 0
-    return _triangulate(_worker(sw, 0), order)
+    return True
 
 
-def _sweep(sw, order, strip, members, bounds, pool):
+def _sweep(sw, order, strip, pool):
     """Visit every vertex but the corners once and make its best move; the number of
     moves, or -1 if the triangulation failed.
 
     The mesh is triangulated once; a move replaces the triangles over R in it, so every
     visit sees the current mesh and values. With 3 strips or more (``strip`` of each
-    vertex, ``members[bounds[s]:bounds[s + 1]]`` the vertices of strip s by index), the
-    even strips are visited at the same time (threads of ``pool``), then the odd ones,
-    each in index order; a vertex whose 4 rings leave its strip waits for the last,
-    sequential, visits in index order. Visits in strips two apart touch disjoint data
-    (a visit reads 3 rings around its vertex, its move changes only triangles of its
-    3-ring), so the result is the same for any number of threads.
+    vertex), the even strips are visited at the same time (threads of ``pool``), then
+    the odd ones, each in index order; a vertex whose 4 rings leave its strip waits for
+    the last, sequential, visits in index order. Visits in strips two apart touch
+    disjoint data (a visit reads 3 rings around its vertex, its move changes only
+    triangles of its 3-ring), so the result is the same for any number of threads.
     """
-    if not _start_sweep(sw, order):
+    if not _triangulate(sw, order):
         return -1
-    strips = len(bounds) - 1
+    strips = int(strip.max()) + 1
     waits = np.zeros(len(sw.px), np.bool_)
     moved = 0
     if strips < 3:
         waits[4:] = True
     else:
+        members = [np.flatnonzero(strip[4:] == s) + 4 for s in range(strips)]
         for phase in range(2):
-            jobs = [(k, 2 * k + phase) for k in range((strips - phase + 1) // 2)]
-            moved += sum(pool.map(lambda job: _visit_strip(sw, job[0], job[1], strip, members,
-                                                           bounds, waits), jobs))
-    return moved + _visit_marked(sw, waits)
+            jobs = list(enumerate(members[phase::2]))
+            moved += sum(pool.map(lambda job: _visit_all(sw, job[0], job[1], strip, waits),
+                                  jobs))
+    return moved + _visit_all(sw, 0, np.flatnonzero(waits), strip, np.empty(0, np.bool_))
 
 
 def _strips(width, height, n):
@@ -797,6 +781,8 @@ def relocate(image, points, grid=1, passes=3, radius=1):
         For a malformed image or point set, or a bad ``grid``, ``passes`` or ``radius``.
     """
     img = refine.image3(image)
+    if img.dtype.kind in "iu" and img.itemsize < 2:  # one compiled kernel for 8-bit and
+        img = img.astype(np.int16)                    # colour-transformed images
     height, width = img.shape[:2]
     delaunay.check_size(width, height)
     pts = np.asarray(points)
@@ -834,10 +820,7 @@ def relocate(image, points, grid=1, passes=3, radius=1):
             sw.vals[:] = fit.delaunay_fit(np.stack([px, py], 1), img, sw.vals)[1]
             # a Hilbert order makes the triangulation's point location walks short
             order = 4 + np.argsort(delaunay.hilbert_keys(px[4:], py[4:], bits), kind="stable")
-            strip = px * strips // width
-            members = 4 + np.argsort(strip[4:], kind="stable")
-            bounds = np.searchsorted(strip[members], np.arange(strips + 1))
-            moved = _sweep(sw, order, strip, members, bounds, pool)
+            moved = _sweep(sw, order, px * strips // width, pool)
             # < 0 cannot happen for distinct points inside: keep what we have; after a
             # pass without moves the next would see the same mesh and values
             if moved <= 0:
