@@ -202,15 +202,11 @@ def decode(source, output, out_format, level, max_bytes, strict, every_level, me
         if output is not None:
             image = decoder.decode(data, level=level, strict=strict, max_pixels=limit)
     if output is not None:
-        _write_picture(output, image, suffix, _metadata(data, limit))
+        _write_picture(output, image, suffix, metadata.metadata_of(data, limit))
     if mesh_out is not None:
         from .export import write_mesh  # trimesh and friends only when asked for
         write_mesh(data, mesh_out, z_scale=z_scale, pixels=pixels, transform=transform,
-                   level=level)
-
-
-def _metadata(data, max_pixels):
-    return metadata.read_metadata(decoder.read_header(data, max_pixels=max_pixels).chunks)
+                   level=level, max_pixels=limit)
 
 
 def _write_picture(path, image, suffix, meta):
@@ -287,7 +283,7 @@ def info(source, compare, max_pixels):
                f"position grid {meta['grid']}")
     click.echo(f"header {meta['header_bytes']} bytes, stream {meta['stream_bytes']} bytes, "
                f"chunks: {', '.join(k.decode('latin-1') for k in meta['chunks']) or 'none'}")
-    _echo_metadata(_metadata(data, limit))
+    _echo_metadata(metadata.metadata_of(data, limit))
     total = 0
     click.echo("level  points  cumulative  bytes  bits/point")
     for k, (n, size) in enumerate(zip(meta["levels"], meta["level_bytes"])):

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .decoder import read_header
+from .format import MAX_PIXELS
 
 ICC = b"iccp"
 ORIENTATION = b"ornt"
@@ -175,9 +176,9 @@ def read_metadata(chunks):
     return Metadata(found.get("icc_profile"), found.get("orientation"), found.get("georef"))
 
 
-def metadata_of(data):
+def metadata_of(data, max_pixels=MAX_PIXELS):
     """`Metadata` of .tri file bytes (only the header is read)."""
-    return read_metadata(read_header(data).chunks)
+    return read_metadata(read_header(data, max_pixels=max_pixels).chunks)
 
 
 def _read_icc_profile(payload):

@@ -4,6 +4,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..decoder import decode_mesh, read_header
+from ..format import MAX_PIXELS
 from ..metadata import Georef, read_metadata
 
 _LUMA = np.array([0.299, 0.587, 0.114])  # ITU-R BT.601, for the heights of colour images
@@ -43,7 +44,8 @@ class Mesh:
                 np.flatnonzero(x == self.width - 1), np.flatnonzero(y == 0))
 
 
-def build_mesh(data, *, transform=None, pixels=False, z_scale=None, level=None):
+def build_mesh(data, *, transform=None, pixels=False, z_scale=None, level=None,
+               max_pixels=MAX_PIXELS):
     """The `Mesh` of .tri bytes.
 
     Parameters
@@ -60,11 +62,14 @@ def build_mesh(data, *, transform=None, pixels=False, z_scale=None, level=None):
         elevation grids, 0 (flat) for colour images, whose height is their luma.
     level : int, optional
         The mesh of levels ``0..level`` only (fewer triangles).
+    max_pixels : int or None
+        Refuse larger images, as `codec.decode` does (None: no limit).
     """
-    header = read_header(data)
+    header = read_header(data, max_pixels=max_pixels)
     if header.width < 2 or header.height < 2:
         raise ValueError(f"a {header.width}x{header.height} image has no triangles")
-    points, values, triangles = decode_mesh(data, level=level, strict=True)
+    points, values, triangles = decode_mesh(data, level=level, strict=True,
+                                            max_pixels=max_pixels)
     georef = None
     if not pixels:
         if transform is None:
