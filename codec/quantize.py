@@ -41,11 +41,14 @@ class Quantizer:
         if self.dtype.kind == "f":
             out = (self.offset + self.step * coded.astype(np.float64)).astype(self.dtype)
         else:
-            values = coded * int(self.step) + int(self.offset)
+            values = coded if (self.step, self.offset) == (1, 0) else \
+                coded * int(self.step) + int(self.offset)
             if self.transform == fmt.TRANSFORM_YCOCG_R:
                 values = ycocg_inverse(values)
             info = np.iinfo(self.dtype)
-            out = np.clip(values, info.min, info.max, out=values).astype(self.dtype)
+            # clipped straight into the sample type: no second int64 image
+            out = np.empty(values.shape, self.dtype)
+            np.clip(values, info.min, info.max, out=out, casting="unsafe")
         return out if self.channels > 1 else out[:, :, 0]
 
     def coarser(self, factor):
