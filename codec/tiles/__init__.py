@@ -140,6 +140,13 @@ class TileSet:
             head += more
             parsed = parse_header(head)
         self.layout, self.offsets = parsed
+        size = self._file.seek(0, os.SEEK_END)
+        if size < self.offsets[-1]:
+            raise TriFormatError(f"tile set cut short: {size} of {self.offsets[-1]} bytes",
+                                 "tile-offsets")
+        if size > self.offsets[-1]:
+            raise TriFormatError(f"{size - self.offsets[-1]} bytes after the last tile",
+                                 "trailing-data")
         self._index = {t: k for k, t in enumerate(self.layout.tiles())}
         self.tiles_read = 0  # tiles fetched so far, for callers that count their reads
 

@@ -14,6 +14,7 @@ Every task is a plain function of its inputs (`encode_edge`, `encode_tile`): the
 loop calls them in turn and `codec.tiles.cluster` runs the same calls as Dask tasks, so
 both give the same bytes.
 """
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -214,12 +215,10 @@ def new_layout(source, tile, levels):
     """The `Layout` of a source: ``levels`` None gives levels down to one tile."""
     shape = source.shape
     channels = 1 if len(shape) == 2 else shape[2]
-    if levels is None:
-        levels = 1
-        while max(Layout(shape[1], shape[0], tile, channels, source.dtype,
-                         levels).shape(levels - 1)) > tile + 1:
-            levels += 1
     layout = Layout(int(shape[1]), int(shape[0]), int(tile), channels, np.dtype(source.dtype),
-                    int(levels))
+                    1 if levels is None else int(levels))
     layout.validate()
+    if levels is None:  # down to the level of one tile
+        while max(layout.shape(layout.levels - 1)) > tile + 1:
+            layout = dataclasses.replace(layout, levels=layout.levels + 1)
     return layout

@@ -1,0 +1,290 @@
+"""Tile sets (codec.tiles): crack-free shared borders, targets over the whole, window
+reads, sources read by windows, Dask runs equal to the serial one, terrain tiles."""
+import hashlib
+import io
+import json
+import os
+
+import numpy as np
+import pytest
+
+import codec
+from codec import tiles
+from codec.format import TriFormatError
+from codec.tiles import layout as tl
+
+DATA = os.path.join(os.path.dirname(__file__), "data", "tiles")
+
+
+def _dem(h=90, w=101, seed=1):
+    yy, xx = np.mgrid[0:h, 0:w]
+    rng = np.random.default_rng(seed)
+    return (80 * np.sin(xx / 13.0) * np.cos(yy / 17.0) + 0.4 * xx
+            + rng.normal(0, 0.4, xx.shape)).astype(np.float32)
+
+
+def _encode(raster, **options):
+    buf = io.BytesIO()
+    tiles.encode_tiles(raster, buf, **options)
+    return buf.getvalue()
+
+
+@pytest.fixture(scope="module")
+def dem():
+    return _dem()
+
+
+@pytest.fixture(scope="module")
+def dem_set(dem):
+    return _encode(dem, tile=32, max_error=1.0)
+
+
+def _open(data):
+    return tiles.TileSet(io.BytesIO(data))
+
+
+def test_shared_borders_carry_the_same_vertices_and_samples(dem_set):
+    ts = _open(dem_set)
+    lay = ts.layout
+    assert lay.levels == 3 and ts.shape(0) == (90, 101)
+    checked = 0
+    for level in range(lay.levels):
+        rows, cols = lay.grid(level)
+        meshes = {(r, c): ts.tile_mesh(level, r, c) for r in range(len(rows))
+                  for c in range(len(cols))}
+        images = {key: ts.decode_tile(level, *key) for key in meshes}
+
+        def on_line(key, axis, at):
+            points, values, _ = meshes[key]
+            keep = points[:, axis] == at
+            order = np.argsort(points[keep, 1 - axis])
+            return points[keep][order], values[keep][order]
+
+        for (r, c) in meshes:
+            if (r, c + 1) in meshes:  # the column both hold
+                x = cols[c][1]
+                pa, va = on_line((r, c), 0, x)
+                pb, vb = on_line((r, c + 1), 0, x)
+                assert np.array_equal(pa, pb) and np.array_equal(va, vb)
+                assert np.array_equal(images[r, c][:, -1], images[r, c + 1][:, 0])
+                checked += 1
+            if (r + 1, c) in meshes:  # the row both hold
+                y = rows[r][1]
+                pa, va = on_line((r, c), 1, y)
+                pb, vb = on_line((r + 1, c), 1, y)
+                assert np.array_equal(pa, pb) and np.array_equal(va, vb)
+                assert np.array_equal(images[r, c][-1], images[r + 1, c][0])
+                checked += 1
+    assert checked == (3 * 3 + 2 * 4) + (2 * 1 + 1 * 2)  # 3x4 tiles, then 2x2, then 1
+
+
+def test_each_tile_decodes_alone_to_the_whole(dem, dem_set):
+    ts = _open(dem_set)
+    whole = ts.read()
+    assert whole.dtype == np.float32
+    assert np.abs(whole.astype(np.float64) - dem).max() <= 1.0
+    rows, cols = ts.layout.grid(0)
+    for r, (y0, y1) in enumerate(rows):
+        for c, (x0, x1) in enumerate(cols):
+            assert np.array_equal(ts.decode_tile(0, r, c), whole[y0:y1 + 1, x0:x1 + 1])
+
+
+def test_pyramid_levels_are_every_second_sample_within_the_target(dem, dem_set):
+    ts = _open(dem_set)
+    for level in (1, 2):
+        ys = tl.level_indices(dem.shape[0], level, 0, ts.shape(level)[0])
+        xs = tl.level_indices(dem.shape[1], level, 0, ts.shape(level)[1])
+        assert ys[-1] == dem.shape[0] - 1 and xs[-1] == dem.shape[1] - 1
+        decoded = ts.read(level=level).astype(np.float64)
+        assert np.abs(decoded - dem[np.ix_(ys, xs)]).max() <= 1.0
+    assert len(ts.layout.grid(2)[0]) == len(ts.layout.grid(2)[1]) == 1
+
+
+def test_a_window_reads_only_the_tiles_it_touches(dem_set):
+    ts = _open(dem_set)
+    whole = ts.read()
+    ts.tiles_read = 0
+    part = ts.read((33, 60), (5, 31))  # inside tile (1, 0)
+    assert ts.tiles_read == 1 and np.array_equal(part, whole[33:60, 5:31])
+    ts.tiles_read = 0
+    part = ts.read((30, 34), (60, 70))  # across rows 0-1, column 1-2 boundary at 64
+    assert ts.tiles_read == 4 and np.array_equal(part, whole[30:34, 60:70])
+    with pytest.raises(ValueError, match="not inside"):
+        ts.read((0, 91), (0, 5))
+
+
+def test_rmse_target_holds_over_the_whole():
+    image = (np.add.outer(np.arange(70), np.arange(75)) % 37 * 6).astype(np.uint8)
+    data = _encode(image, tile=24, rmse=3.0, levels=1)
+    decoded = _open(data).read().astype(np.float64)
+    assert np.sqrt(np.mean((decoded - image) ** 2)) <= 3.0
+
+
+def test_colour_tiles_meet_psnr():
+    rng = np.random.default_rng(3)
+    yy, xx = np.mgrid[0:50, 0:60]
+    image = np.stack([xx * 4, yy * 5, (xx + yy) * 2], axis=-1) + rng.integers(0, 6, (50, 60, 3))
+    image = image.clip(0, 255).astype(np.uint8)
+    ts = _open(_encode(image, tile=20, psnr=38, levels=1))
+    decoded = ts.read().astype(np.float64)
+    assert decoded.shape == (50, 60, 3)
+    mse = np.mean((decoded - image) ** 2)
+    assert 10 * np.log10(255 ** 2 / mse) >= 38
+
+
+def test_bad_options_and_files():
+    dem = _dem(20, 20)
+    with pytest.raises(ValueError, match="error target"):
+        _encode(dem, tile=8)
+    with pytest.raises(ValueError, match="tile must be"):
+        _encode(dem, tile=0, max_error=1)
+    with pytest.raises(ValueError, match="2 .."):
+        _encode(dem[:1], tile=8, max_error=1)
+    with pytest.raises(TypeError):
+        tiles.encode_tiles(object(), io.BytesIO(), max_error=1)
+    with pytest.raises(ValueError, match="cannot read"):
+        tiles.encode_tiles("dem.png", io.BytesIO(), max_error=1)
+    data = bytearray(_encode(dem, tile=8, max_error=1))
+    with pytest.raises(TriFormatError, match="signature"):
+        _open(b"\x89TRI" + bytes(data[4:]))
+    with pytest.raises(TriFormatError, match="ends inside"):
+        _open(bytes(data[:20]))
+    broken = bytearray(data)
+    broken[7] ^= 1  # a header byte: the header CRC no longer matches
+    with pytest.raises(TriFormatError) as err:
+        _open(bytes(broken))
+    assert err.value.rule in ("header-crc", "header-range")
+    with pytest.raises(TriFormatError, match="cut short"):
+        _open(bytes(data[:-3]))
+    with pytest.raises(TriFormatError, match="after the last tile") as err:
+        _open(bytes(data) + b"\0")
+    assert err.value.rule == "trailing-data"
+
+
+def test_a_failed_write_leaves_no_file(tmp_path):
+    out = tmp_path / "x.tts"
+    with pytest.raises(ValueError):
+        tiles.encode_tiles(_dem(10, 10), out, tile=4)
+    assert not out.exists() and not list(tmp_path.iterdir())
+
+
+# ---- sources read by windows ------------------------------------------------------
+
+def test_npy_tiff_and_zarr_sources_give_the_bytes_of_the_array(tmp_path, dem, dem_set):
+    import tifffile
+    import zarr
+    np.save(tmp_path / "dem.npy", dem)
+    tifffile.imwrite(tmp_path / "dem.tif", dem, tile=(32, 32))
+    z = zarr.create_array(str(tmp_path / "dem.zarr"), shape=dem.shape, chunks=(40, 40),
+                          dtype=dem.dtype)
+    z[:] = dem
+    for name in ("dem.npy", "dem.tif", "dem.zarr"):
+        assert _encode(str(tmp_path / name), tile=32, max_error=1.0) == dem_set, name
+    assert _encode(np.load(tmp_path / "dem.npy", mmap_mode="r"), tile=32,
+                   max_error=1.0) == dem_set
+
+
+def test_npy_windows_are_unmapped_after_reading(tmp_path):
+    np.save(tmp_path / "a.npy", np.arange(64 * 64, dtype=np.uint16).reshape(64, 64))
+    src = tiles.as_source(str(tmp_path / "a.npy"))
+    window = src.read(1, (2, 5), (3, 9))
+    assert window.flags.owndata and window.shape == (4, 7)
+    assert window[0, 0] == 4 * 64 + 6
+
+
+# ---- Dask ----------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def client():
+    distributed = pytest.importorskip("dask.distributed")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster, \
+            distributed.Client(cluster) as c:
+        yield c
+
+
+def test_dask_tiles_equal_the_serial_bytes(client, tmp_path, dem, dem_set):
+    import dask.array as da
+    assert _encode(dem, tile=32, max_error=1.0, scheduler=client) == dem_set
+    np.save(tmp_path / "dem.npy", dem)
+    assert _encode(str(tmp_path / "dem.npy"), tile=32, max_error=1.0,
+                   scheduler=client) == dem_set
+    lazy = da.from_array(dem, chunks=(45, 50))
+    assert _encode(lazy, tile=32, max_error=1.0, scheduler=client) == dem_set
+    # by scheduler address too
+    out = tmp_path / "dem.tts"
+    tiles.encode_tiles(lazy, out, tile=32, max_error=1.0,
+                       scheduler=client.scheduler.address)
+    assert out.read_bytes() == dem_set
+
+
+def test_dask_batch_of_files_equals_serial(client, tmp_path):
+    from PIL import Image
+    names = []
+    for i in range(3):
+        img = (np.add.outer(np.arange(40), np.arange(48) * (i + 1)) % 251).astype(np.uint8)
+        names.append(str(tmp_path / f"im{i}.png"))
+        Image.fromarray(img).save(names[-1])
+    serial = tiles.encode_files(names, tmp_path / "serial", psnr=30, effort=0)
+    parallel = tiles.encode_files(names, tmp_path / "dask", psnr=30, effort=0,
+                                  scheduler=client)
+    assert [os.path.basename(p) for p in parallel] == ["im0.tri", "im1.tri", "im2.tri"]
+    for a, b in zip(serial, parallel):
+        assert open(a, "rb").read() == open(b, "rb").read()
+        assert codec.decode(open(b, "rb").read()).shape == (40, 48)
+
+
+# ---- conformance files -----------------------------------------------------------------
+
+def test_conformance_files():
+    with open(os.path.join(DATA, "md5.json")) as f:
+        expected = json.load(f)
+    assert expected
+    for name, levels in expected.items():
+        with tiles.TileSet(os.path.join(DATA, name)) as ts:
+            assert ts.layout.levels == len(levels)
+            for level, md5 in enumerate(levels):
+                image = ts.read(level=level)
+                assert hashlib.md5(image.astype(image.dtype.newbyteorder("<")).tobytes()
+                                   ).hexdigest() == md5, (name, level)
+
+
+# ---- terrain tiles ---------------------------------------------------------------------
+
+def test_quantized_mesh_tile_set_has_matching_edges(tmp_path, dem, dem_set):
+    reader = pytest.importorskip("quantized_mesh_tile.terrain")
+    from codec.tiles.terrain import write_terrain
+    step, west, north = 0.001, 10.0, 47.0
+    transform = (step, 0, west - step / 2, 0, -step, north + step / 2)
+    ts = _open(dem_set)
+    assert write_terrain(ts, tmp_path, transform) == 12 + 4 + 1
+    layer = json.loads((tmp_path / "layer.json").read_text())
+    assert layer["maxzoom"] == 2 and layer["available"][2] == [
+        {"startX": 0, "startY": 0, "endX": 3, "endY": 2}]
+    rows, cols = ts.layout.grid(0)
+
+    def read(r, c):  # zoom 2 is level 0; y counts from the south
+        (y0, y1), (x0, x1) = rows[r], cols[c]
+        tile = reader.TerrainTile(west=west + x0 * step, east=west + x1 * step,
+                                  north=north - y0 * step, south=north - y1 * step)
+        tile.fromBytesIO(io.BytesIO(
+            (tmp_path / "2" / str(c) / f"{len(rows) - 1 - r}.terrain").read_bytes()))
+        coords = np.array(tile.getVerticesCoordinates())
+        return tile, coords
+
+    span = float(dem.max() - dem.min())
+    for r in range(len(rows)):
+        for c in range(len(cols) - 1):
+            left, a = read(r, c)
+            right, b = read(r, c + 1)
+            east = a[np.array(left.eastI)]
+            westside = b[np.array(right.westI)]
+            east, westside = east[np.argsort(east[:, 1])], westside[np.argsort(westside[:, 1])]
+            assert len(east) == len(westside) >= 2
+            np.testing.assert_allclose(east[:, :2], westside[:, :2], atol=step / 100)
+            np.testing.assert_allclose(east[:, 2], westside[:, 2], atol=span / 32767 + 1e-3)
+            # heights are the decoded samples on the shared column
+            col = cols[c][1]
+            pix = np.rint((north - east[:, 1]) / step).astype(int)
+            np.testing.assert_allclose(east[:, 2], ts.read(level=0)[pix, col],
+                                       atol=span / 32767 + 1e-3)
