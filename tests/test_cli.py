@@ -81,6 +81,7 @@ def test_elevation_grid_from_npy(runner, tmp_path):
     assert np.abs(np.load(out) - dem).max() <= 5
     tif = tmp_path / "dem.tif"
     assert runner.invoke(cli.decode, [str(tri), "-o", str(tif)]).exit_code == 0
+    np.testing.assert_array_equal(np.asarray(Image.open(tif)), np.load(out))
 
 
 def test_stdin_and_stdout(runner):

@@ -31,14 +31,11 @@ def test_predicates_are_exact_at_the_size_limit():
         exact = naive.orient(a, b, c)
         assert delaunay.orient2d(*a, *b, *c) == exact
         ax, ay, bx, by, cx, cy, dx, dy = (int(v) for v in (*a, *b, *c, *d))
-        rows = [(ax - dx, ay - dy, (ax - dx) ** 2 + (ay - dy) ** 2),
-                (bx - dx, by - dy, (bx - dx) ** 2 + (by - dy) ** 2),
-                (cx - dx, cy - dy, (cx - dx) ** 2 + (cy - dy) ** 2)]
-        det = int(round(np.linalg.det(np.array(rows, dtype=object).astype(float))))
+        r = [(ax - dx, ay - dy, (ax - dx) ** 2 + (ay - dy) ** 2),
+             (bx - dx, by - dy, (bx - dx) ** 2 + (by - dy) ** 2),
+             (cx - dx, cy - dy, (cx - dx) ** 2 + (cy - dy) ** 2)]
         got = delaunay.incircle(ax, ay, bx, by, cx, cy, dx, dy)
-        assert np.sign(got) == np.sign(det) or abs(det) < 1e6
-        # exactness: python ints give the same determinant
-        r = rows
+        # exact: python's big integers give the same determinant
         exact_det = (r[0][0] * (r[1][1] * r[2][2] - r[1][2] * r[2][1])
                      - r[0][1] * (r[1][0] * r[2][2] - r[1][2] * r[2][0])
                      + r[0][2] * (r[1][0] * r[2][1] - r[1][1] * r[2][0]))

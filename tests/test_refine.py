@@ -3,7 +3,6 @@ import pytest
 
 import naive
 from codec import metrics, raster
-from codec import refine as refine_mod
 from codec.refine import Refiner, refine
 
 
@@ -184,4 +183,5 @@ def test_resuming_gives_the_same_points_as_one_run():
     for n in (10, 700, 1100, 1500):  # crosses capacity growth
         ref.run(n)
     np.testing.assert_array_equal(ref.result().points, one.points)
-    assert refine_mod.DONE == 0
+    np.testing.assert_array_equal(ref.result().values, one.values)
+    assert ref.result().sse == pytest.approx(one.sse)
