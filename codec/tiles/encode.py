@@ -172,7 +172,7 @@ def encode_tile(pixels, top, bottom, left, right, targets, owned):
     res = _refine(refiner, pixels, draw, targets, owned, sse, err)
     n = len(res.points)
     header = fmt.Header(w, h, q.channels, q.dtype, q.transform, targets.metric, q.step,
-                        q.offset, encoder.level_sizes(n, 4, most=1), 1)
+                        q.offset, encoder.level_sizes(n, 4), 1)
     return encoder.write(res.points, res.values, header)
 
 
