@@ -642,10 +642,15 @@ function drawTriangle(out, W, H, C, x0, y0, x1, y1, x2, y2, pv, i0, i1, i2) {
   for (let y = ytop; y <= ybot; y++) {
     if (y === loSwitch) { lx = S[4]; lr = 0; lst = S[6]; lsr = Math.floor(S[7] / 65536); lm = S[7] % 65536; }
     if (y === hiSwitch) { hx = S[12]; hr = 0; hst = S[14]; hsr = Math.floor(S[15] / 65536); hm = S[15] % 65536; }
-    let lo = lr === 0 && lx !== lastCol ? lx : lx + 1;
-    let hi = hr === 0 && hx !== lastCol ? hx - 1 : hx;
-    lx += lst; lr += lsr; if (lr >= lm) { lx++; lr -= lm; }
-    hx += hst; hr += hsr; if (hr >= hm) { hx++; hr -= hm; }
+    // branch-free, as the pixel steps below (exactness and carries are coin tosses)
+    let lo = lx + 1 - ((lr === 0) & (lx !== lastCol));
+    let hi = hx - ((hr === 0) & (hx !== lastCol));
+    lx += lst; lr += lsr;
+    const lc = (lm - 1 - lr) >> 31;  // -1: carry
+    lx -= lc; lr -= lm & lc;
+    hx += hst; hr += hsr;
+    const hc = (hm - 1 - hr) >> 31;
+    hx -= hc; hr -= hm & hc;
     if (lo < 0) lo = 0;
     if (hi > lastCol) hi = lastCol;
     if (lo > hi || (y === ytop && skipTop) || (y === ybot && skipBot)) continue;
