@@ -128,31 +128,46 @@ def _tri_moments(x0, y0, x1, y1, x2, y2, img, mom, g, ff):
             ff[ch] += sff
 
 
+HASH_SLOTS = 2048  # the region's triangles by vertex triple: at most 1/4 full
+
+
+@jit_inline
+def _slot(a, b, c):
+    """Hash slot of the triangle (a, b, c) in the rotation starting at its least vertex."""
+    if b < a and b < c:
+        a, b, c = b, c, a
+    elif c < a and c < b:
+        a, b, c = c, a, b
+    return ((a * 73856093) ^ (b * 19349663) ^ (c * 83492791)) & (HASH_SLOTS - 1), a, b, c
+
+
+@jit_noalloc
+def _remember(sw, j, gen):
+    """Enter region triangle ``j`` in the visit's hash table (open addressing)."""
+    h, a, b, c = _slot(sw.region[j, 0], sw.region[j, 1], sw.region[j, 2])
+    while sw.hgen[h] == gen:
+        h = (h + 1) & (HASH_SLOTS - 1)
+    sw.hgen[h] = gen
+    sw.hkey[h, 0], sw.hkey[h, 1], sw.hkey[h, 2], sw.hkey[h, 3] = a, b, c, j
+
+
 @jit_noalloc
 def _cached(sw, tris, k, moved, gen):
     """Index of triangle ``tris[k]`` among the region's triangles ``sw.region`` (same
-    cyclic order), or -1.
-
-    Only the triangles around one of its vertices are compared: a mesh triangle is in
-    the region when ``sw.rstamp == gen``, at ``sw.rindex``. Triangles with the vertex
-    ``moved`` never match (their shape changed)."""
+    cyclic order), or -1; found in the visit's hash table (`_remember`). Triangles
+    with the vertex ``moved`` never match (their shape changed)."""
     a, b, c = tris[k, 0], tris[k, 1], tris[k, 2]
     if a == moved or b == moved or c == moved:
         return -1
-    ctris = sw.region
-    for q in range(_star(sw.mesh, sw.vtri, a, sw.star2)):
-        t = sw.star2[q]
-        if sw.rstamp[t] != gen:
-            continue
-        j = sw.rindex[t]
-        p, q2, r = ctris[j, 0], ctris[j, 1], ctris[j, 2]
-        if ((a == p and b == q2 and c == r) or (a == q2 and b == r and c == p)
-                or (a == r and b == p and c == q2)):
-            return j
+    h, a, b, c = _slot(a, b, c)
+    while sw.hgen[h] == gen:
+        if sw.hkey[h, 0] == a and sw.hkey[h, 1] == b and sw.hkey[h, 2] == c:
+            return sw.hkey[h, 3]
+        h = (h + 1) & (HASH_SLOTS - 1)
     return -1
 
 
-SCRATCH = ("star", "star2", "ring", "rslot", "region", "cand", "best", "bnd", "twins", "lmap",
+SCRATCH = ("star", "hgen", "hkey", "ring", "rslot", "region", "cand", "best", "bnd", "twins", "lmap",
            "lmesh", "bmesh", "lstack", "A", "B", "X", "Xbest", "blk", "idx", "mom", "g", "ff",
            "cmom", "cg", "cff")
 Sweep = namedtuple("Sweep", ("px", "py", "vals", "img", "occ", "grid", "offsets", "mesh",
@@ -166,7 +181,8 @@ relocation's state, ``img`` the image. Shared by all workers: the sweep's triang
 vertex or mesh triangle the marks of a visit (``stamp``/``level``: its rings,
 ``rstamp``/``rindex``: its region R, ``slot``: the free-vertex index or -1). The
 `SCRATCH` fields are one worker's (in `_new_sweep`'s tuple, stacked along a first axis
-of workers; `_worker` takes one): the triangles around a vertex ``star, star2``, the
+of workers; `_worker` takes one): the triangles around a vertex ``star``, the region's
+triangles by vertex triple ``hgen`` (the visit owning a slot), ``hkey``, the
 visited vertex's rings ``ring``, region ``region`` (its mesh triangles ``rslot``, its
 boundary half-edges ``bnd``), a candidate's triangles ``cand`` (the best one's ``best``,
 their twins ``twins``) of the local meshes ``bmesh`` (the 3-ring without the vertex) and
@@ -196,7 +212,8 @@ def _new_sweep(px, py, vals, img, occ, grid, offsets, workers):
         rstamp=np.zeros(2 * n, np.int64), rindex=np.zeros(2 * n, np.int64),
         slot=np.full(n, -1, np.int64),
         no_dirty=np.empty(0, np.int64), no_flags=np.empty(0, np.bool_),
-        star=each((MAX_REGION,), np.int64), star2=each((MAX_REGION,), np.int64),
+        star=each((MAX_REGION,), np.int64), hgen=np.zeros((workers, HASH_SLOTS), np.int64),
+        hkey=each((HASH_SLOTS, 4), np.int64),
         ring=each((MAX_LOCAL,), np.int64), rslot=each((MAX_REGION,), np.int64),
         region=each((MAX_REGION, 3), np.int64), cand=each((MAX_REGION, 3), np.int64),
         best=each((MAX_REGION, 3), np.int64), bnd=each((3 * MAX_REGION, 3), np.int64),
@@ -226,7 +243,7 @@ def _worker(sw, j):
         offsets=sw.offsets, mesh=sw.mesh, stack=sw.stack, vtri=sw.vtri, stamp=sw.stamp,
         level=sw.level, rstamp=sw.rstamp, rindex=sw.rindex, slot=sw.slot,
         no_dirty=sw.no_dirty, no_flags=sw.no_flags,
-        star=sw.star[j], star2=sw.star2[j], ring=sw.ring[j], rslot=sw.rslot[j],
+        star=sw.star[j], hgen=sw.hgen[j], hkey=sw.hkey[j], ring=sw.ring[j], rslot=sw.rslot[j],
         region=sw.region[j], cand=sw.cand[j], best=sw.best[j], bnd=sw.bnd[j],
         twins=sw.twins[j], lmap=sw.lmap[j], lmesh=_mesh_of(sw.lmesh, j),
         bmesh=_mesh_of(sw.bmesh, j), lstack=sw.lstack[j], A=sw.A[j], B=sw.B[j], X=sw.X[j],
@@ -420,6 +437,7 @@ def _free_region(sw, cnt, gen):
             a, b, c = tri[3 * t], tri[3 * t + 1], tri[3 * t + 2]
             sw.region[nreg, 0], sw.region[nreg, 1], sw.region[nreg, 2] = a, b, c
             area += orient2d(px[a], py[a], px[b], py[b], px[c], py[c])
+            _remember(sw, nreg, gen)
             nreg += 1
     return nfree, nreg, area
 
@@ -680,8 +698,9 @@ def _triangulate(sw, order):
     tri = mesh.tri[:3 * mesh.count[1]]
     sw.vtri[:] = -1
     np.maximum.at(sw.vtri, tri, np.arange(len(tri)) // 3)  # each vertex's last triangle
-    sw.stamp[:] = 0
+    sw.stamp[:] = 0  # visits mark with their vertex: the last sweep's marks must go
     sw.rstamp[:] = 0
+    sw.hgen[:] = 0
     return True
 
 
