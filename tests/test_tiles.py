@@ -149,6 +149,14 @@ def test_bad_options_and_files():
         _open(b"\x89TRI" + bytes(data[4:]))
     with pytest.raises(TriFormatError, match="ends inside"):
         _open(bytes(data[:20]))
+    huge = tl.Layout(2 ** 32 - 1, 2 ** 32 - 1, 1, 1, np.dtype(np.uint8), 2)
+    with pytest.raises(ValueError, match="tiles: more than"):
+        huge.validate()
+    head = b"".join([tl.SIGNATURE, b"\x01", codec.format.pack_varint(2 ** 32 - 1) * 2,
+                     b"\x01\x00\x02"])  # 2^32 samples a side in tiles of 2: refused
+    with pytest.raises(TriFormatError, match="more than") as err:
+        _open(head + bytes(64))
+    assert err.value.rule == "header-range"
     broken = bytearray(data)
     broken[7] ^= 1  # a header byte: the header CRC no longer matches
     with pytest.raises(TriFormatError) as err:
@@ -198,7 +206,7 @@ def test_npy_windows_are_unmapped_after_reading(tmp_path):
 def client():
     distributed = pytest.importorskip("dask.distributed")
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=None) as cluster, \
+                                  dashboard_address=":0") as cluster, \
             distributed.Client(cluster) as c:
         yield c
 

@@ -88,7 +88,7 @@ def _write(layout, pieces, out):
                 os.remove(tmp)
         return
     start = out.tell()
-    n = len(layout.tiles())
+    n = layout.count()
     offsets = [layout.header_size()]
     out.write(bytes(offsets[0]))
     for data in pieces:
@@ -147,7 +147,6 @@ class TileSet:
         if size > self.offsets[-1]:
             raise TriFormatError(f"{size - self.offsets[-1]} bytes after the last tile",
                                  "trailing-data")
-        self._index = {t: k for k, t in enumerate(self.layout.tiles())}
         self.tiles_read = 0  # tiles fetched so far, for callers that count their reads
 
     def __enter__(self):
@@ -162,7 +161,7 @@ class TileSet:
 
     def tile_bytes(self, level, row, col):
         """The .tri file of one tile."""
-        k = self._index.get((level, row, col))
+        k = self.layout.index(level, row, col)
         if k is None:
             raise KeyError(f"no tile ({level}, {row}, {col}) in this tile set")
         self._file.seek(self.offsets[k])

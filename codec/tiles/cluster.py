@@ -29,7 +29,8 @@ def dask_calls(source):
     import dask
 
     def call(function, *args):
-        return dask.delayed(function, pure=True)(*args)
+        # not pure: hashing every window for a key would cost a pass over the data
+        return dask.delayed(function, pure=False)(*args)
 
     def window(level, rows, cols):
         lazy = source.lazy(level, rows, cols)

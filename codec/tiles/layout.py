@@ -12,6 +12,7 @@ VERSION = 1
 MAX_TILE = fmt.MAX_SIDE - 1  # a tile of T + 1 pixels a side is one .tri file
 MAX_SIDE = (1 << 32) - 1
 MAX_LEVELS = 32
+MAX_TILES = 1 << 24  # an index of 128 MiB
 _OFFSET = struct.Struct(">Q")
 
 
@@ -52,6 +53,16 @@ class Layout:
             raise ValueError(f"levels must be 1 .. {MAX_LEVELS}, got {self.levels}")
         if not 1 <= self.channels <= fmt.MAX_CHANNELS or self.dtype not in fmt.SAMPLE_CODES:
             raise ValueError(f"{self.channels} channels of {self.dtype} cannot be tiled")
+        if self.count() > MAX_TILES:
+            raise ValueError(f"{self.count()} tiles: more than {MAX_TILES}; use larger tiles")
+
+    def count(self):
+        """Tiles in all levels (computed, not listed: a hostile header may ask for 2^60)."""
+        total = 0
+        for level in range(self.levels):
+            h, w = self.shape(level)
+            total += max(1, -(-(h - 1) // self.tile)) * max(1, -(-(w - 1) // self.tile))
+        return total
 
     def shape(self, level):
         return level_size(self.height, level), level_size(self.width, level)
@@ -61,13 +72,15 @@ class Layout:
         h, w = self.shape(level)
         return spans(h, self.tile), spans(w, self.tile)
 
-    def tiles(self):
-        """``(level, row, column)`` of every tile, in index order."""
-        out = []
-        for level in range(self.levels):
-            rows, cols = self.grid(level)
-            out += [(level, r, c) for r in range(len(rows)) for c in range(len(cols))]
-        return out
+    def index(self, level, row, col):
+        """Tile number of ``(level, row, col)`` in the index, or None if there is none."""
+        if not 0 <= level < self.levels:
+            return None
+        rows, cols = self.grid(level)
+        if not (0 <= row < len(rows) and 0 <= col < len(cols)):
+            return None
+        before = sum(len(r) * len(c) for r, c in map(self.grid, range(level)))
+        return before + row * len(cols) + col
 
     def pack_header(self, offsets):
         """The bytes before the first tile: fields, offset index, header CRC."""
@@ -79,28 +92,13 @@ class Layout:
         return body + struct.pack(">I", fmt.crc32(body))
 
     def header_size(self):
-        return len(self.pack_header([0] * (len(self.tiles()) + 1)))
-
-
-def _varint(data, pos, what):
-    value, shift = 0, 0
-    for i in range(fmt.MAX_VARINT_BYTES):
-        if pos + i >= len(data):
-            return None, pos
-        byte = data[pos + i]
-        value |= (byte & 0x7F) << shift
-        shift += 7
-        if not byte & 0x80:
-            if byte == 0 and i > 0:
-                raise TriFormatError(f"{what}: varint not minimal", "varint")
-            return value, pos + i + 1
-    raise TriFormatError(f"{what}: varint longer than 5 bytes", "varint")
+        return len(self.pack_header([0] * (self.count() + 1)))
 
 
 def parse_header(data):
     """``(Layout, offsets)`` from a tile set's first bytes, or None if they are too few.
 
-    ``offsets[k]`` is where tile ``k`` (in `Layout.tiles` order) starts and
+    ``offsets[k]`` is where tile ``k`` (`Layout.index`) starts and
     ``offsets[-1]`` where the file ends.
     """
     if len(data) < 5:
@@ -110,33 +108,29 @@ def parse_header(data):
     if data[4] != VERSION:
         raise TriFormatError(f"tile set version {data[4]}; this reader knows {VERSION}",
                              "version")
-    pos, fields = 5, []
-    for what in ("width", "height", "tile"):
-        value, pos = _varint(data, pos, what)
-        if value is None:
-            return None
-        fields.append(value)
-    if pos >= len(data):
-        return None
-    layout_byte = data[pos]
-    levels, pos = _varint(data, pos + 1, "levels")
-    if levels is None:
-        return None
-    code = (layout_byte >> 2) & 7
-    if layout_byte & 0xE0 or code not in fmt.SAMPLE_TYPES:
-        raise TriFormatError(f"layout byte {layout_byte:#04x} out of range", "header-range")
-    lay = Layout(fields[0], fields[1], fields[2], (layout_byte & 3) + 1,
-                 fmt.SAMPLE_TYPES[code], levels)
+    # the core header's reader: the same varints, and `_Incomplete` past the bytes given
+    reader = fmt._Reader(data)
+    reader.pos = 5
     try:
-        lay.validate()
-    except ValueError as exc:
-        raise TriFormatError(str(exc), "header-range") from None
-    n = len(lay.tiles()) + 1
-    end = pos + 8 * n
-    if len(data) < end + 4:
+        width, height, tile = (reader.varint(name) for name in ("width", "height", "tile"))
+        layout_byte = reader.byte()
+        levels = reader.varint("levels")
+        code = (layout_byte >> 2) & 7
+        if layout_byte & 0xE0 or code not in fmt.SAMPLE_TYPES:
+            raise TriFormatError(f"layout byte {layout_byte:#04x} out of range",
+                                 "header-range")
+        lay = Layout(width, height, tile, (layout_byte & 3) + 1, fmt.SAMPLE_TYPES[code],
+                     levels)
+        try:
+            lay.validate()
+        except ValueError as exc:
+            raise TriFormatError(str(exc), "header-range") from None
+        offsets = [_OFFSET.unpack(reader.take(8))[0] for _ in range(lay.count() + 1)]
+        end = reader.pos
+        crc = struct.unpack(">I", reader.take(4))[0]
+    except fmt._Incomplete:
         return None
-    offsets = [_OFFSET.unpack_from(data, pos + 8 * k)[0] for k in range(n)]
-    if struct.unpack_from(">I", data, end)[0] != fmt.crc32(bytes(data[:end])):
+    if crc != fmt.crc32(bytes(data[:end])):
         raise TriFormatError("header CRC mismatch", "header-crc")
     if offsets[0] != end + 4 or any(b <= a for a, b in zip(offsets, offsets[1:])):
         raise TriFormatError("tile offsets must start after the header and increase",

@@ -26,8 +26,8 @@ class Source:
         return np.asarray(_window(arr, self.shape, level, rows, cols))
 
     def lazy(self, level, rows, cols):
-        """The window as a task graph reads it: None here (a task calls `read`); a dask
-        array slice for dask arrays, which the graph then computes as a dependency."""
+        """The window as a task graph takes it: None for a source a task reads itself
+        (by `read`, on the worker)."""
         return None
 
 
@@ -62,8 +62,10 @@ class ArraySource(Source):
         return self.array
 
     def lazy(self, level, rows, cols):
+        """A dask array's window is a slice of its graph; another array's is read here,
+        so that a task carries its window, not the whole array."""
         if not type(self.array).__module__.startswith("dask"):
-            return None
+            return self.read(level, rows, cols)
         import dask.array as da
         return _window(self.array, self.shape, level, rows, cols, da.concatenate)
 
