@@ -994,7 +994,9 @@ function unzigzag(u) {
 
 /**
  * Streaming decoder: `push` the file's bytes as they arrive; each push returns the
- * picture of every point available then, or null when nothing new can be drawn.
+ * picture of every point available then, or null when nothing new can be drawn. The
+ * push that completes the file (stream CRC checked) always returns the final picture,
+ * `truncated: false` (the previous one's pixels, if its bytes brought no new point).
  */
 export class TriDecoder {
   constructor({ maxPixels = MAX_PIXELS } = {}) {
@@ -1007,6 +1009,7 @@ export class TriDecoder {
     this.coded = null;
     this.finished = false;
     this.error = null;
+    this.last = null;      // the last picture returned
   }
 
   get complete() { return this.finished; }
@@ -1050,11 +1053,17 @@ export class TriDecoder {
       }
     }
     this.stream.advance(this.buf, this.n, complete);
+    const completed = complete && !this.finished;
     this.finished = complete;
     const n = this.stream.pts.n;
-    if (!draw || n < h.corners.length || n === this.drawn) return null;
+    if (!draw || n < h.corners.length) return null;
+    if (n === this.drawn) {
+      // every point had arrived before the stream CRC: the same picture, now checked
+      return completed && this.last ? (this.last = { ...this.last, truncated: false }) : null;
+    }
     this.drawn = n;
-    return this._picture(!complete);
+    this.last = this._picture(!complete);
+    return this.last;
   }
 
   _picture(truncated) {

@@ -1,7 +1,7 @@
 // Container, header and stream rules (sections 1-4, 10) on files from the test encoder.
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
-import { decode, decodeMesh, TriDecoder, TriFormatError, crc32 } from '../tri.js';
+import { decode, decodeMesh, decodeStream, TriDecoder, TriFormatError, crc32 } from '../tri.js';
 import { writeTri, fixCrcs, varint, RangeEncoder, rng, randomLevels } from '../testing/encoder.mjs';
 
 const rejects = (rule, bytes, options) => {
@@ -211,4 +211,31 @@ test('the image size limit comes before any allocation', () => {
   const limit = (e) => e instanceof TriFormatError && e.rule === null && /limit/.test(e.message);
   assert.throws(() => decode(bytes), limit);
   assert.throws(() => decode(writeTri({ ...base, levels: [] }), { maxPixels: 100 }), limit);
+});
+
+test('decodeStream yields a picture whenever more can be drawn, the last one final', async () => {
+  const random = rng(8);
+  const levels = randomLevels(random, 20 * 14, 70, 3, [0, 19, 260, 279]);
+  const bytes = writeTri({ width: 20, height: 14, levels,
+    residuals: Array.from({ length: 74 }, () => [Math.round(random() * 255)]) });
+  const pieces = [];
+  for (let k = 0; k < bytes.length; k += 9) pieces.push(bytes.slice(k, k + 9));
+  const stream = new ReadableStream({
+    pull(controller) { if (pieces.length) controller.enqueue(pieces.shift()); else controller.close(); },
+  });
+  const pictures = [];
+  for await (const picture of decodeStream(stream)) pictures.push(picture);
+  assert.ok(pictures.length > 5);
+  // more points each time (the last may repeat the one before, now checked by its CRC)
+  for (let i = 1; i < pictures.length - 1; i++) assert.ok(pictures[i].points > pictures[i - 1].points);
+  const last = pictures.at(-1);
+  assert.equal(last.truncated, false);
+  assert.deepEqual(last.pixels, decode(bytes).pixels);
+  // a stream that stops early: the pictures end truncated; strict mode throws
+  const short = () => new ReadableStream({ start(c) { c.enqueue(bytes.slice(0, bytes.length - 10)); c.close(); } });
+  const got = [];
+  for await (const picture of decodeStream(short())) got.push(picture);
+  assert.equal(got.at(-1).truncated, true);
+  await assert.rejects(async () => { for await (const _ of decodeStream(short(), { strict: true })) ; },
+    (e) => e instanceof TriFormatError && e.rule === null);
 });
