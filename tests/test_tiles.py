@@ -90,14 +90,21 @@ def test_each_tile_decodes_alone_to_the_whole(dem, dem_set):
 
 
 def test_pyramid_levels_are_every_second_sample_within_the_target(dem, dem_set):
-    ts = _open(dem_set)
-    for level in (1, 2):
-        ys = tl.level_indices(dem.shape[0], level, 0, ts.shape(level)[0])
-        xs = tl.level_indices(dem.shape[1], level, 0, ts.shape(level)[1])
-        assert ys[-1] == dem.shape[0] - 1 and xs[-1] == dem.shape[1] - 1
-        decoded = ts.read(level=level).astype(np.float64)
-        assert np.abs(decoded - dem[np.ix_(ys, xs)]).max() <= 1.0
-    assert len(ts.layout.grid(2)[0]) == len(ts.layout.grid(2)[1]) == 1
+    even = _open(_encode(dem, tile=32, max_error=1.0, coarsen=1))
+    for ts, coarsen in ((_open(dem_set), 2), (even, 1)):
+        errors = []
+        for level in (1, 2):
+            ys = tl.level_indices(dem.shape[0], level, 0, ts.shape(level)[0])
+            xs = tl.level_indices(dem.shape[1], level, 0, ts.shape(level)[1])
+            assert ys[-1] == dem.shape[0] - 1 and xs[-1] == dem.shape[1] - 1
+            decoded = ts.read(level=level).astype(np.float64)
+            errors.append(np.abs(decoded - dem[np.ix_(ys, xs)]).max())
+            assert errors[-1] <= 1.0 * coarsen ** level
+        assert len(ts.layout.grid(2)[0]) == len(ts.layout.grid(2)[1]) == 1
+    assert max(errors) <= 1.0 and len(even.tile_bytes(2, 0, 0)) > len(
+        _open(dem_set).tile_bytes(2, 0, 0))
+    with pytest.raises(ValueError, match="coarsen"):
+        _encode(dem, tile=32, max_error=1.0, coarsen=0.5)
 
 
 def test_a_window_reads_only_the_tiles_it_touches(dem_set):

@@ -63,7 +63,7 @@ def _serial(path, tile, out):
     start, cpu = time.perf_counter(), _cpu()
     tiles.encode_tiles(path, out, tile=tile, max_error=MAX_ERROR)
     seconds, cpu = time.perf_counter() - start, _cpu() - cpu
-    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    rss = _peak_rss()
     with tiles.TileSet(out) as ts:
         level0 = ts.offsets[len(ts.layout.grid(0)[0]) * len(ts.layout.grid(0)[1])]
         level0 -= ts.offsets[0]
@@ -86,7 +86,7 @@ def _dask(path, tile, out, workers):
         worker_rss = max(client.run(_peak_rss).values())
     return {"seconds": seconds, "cpu_seconds": cpu, "rss_mb": worker_rss,
             "bytes": os.path.getsize(out),
-            "client_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
+            "client_rss_mb": _peak_rss()}
 
 
 def _cpu():
@@ -95,6 +95,12 @@ def _cpu():
 
 
 def _peak_rss():
+    """This process's peak RSS in MB: VmHWM, which starts afresh at exec (ru_maxrss keeps
+    the forking parent's)."""
+    with open("/proc/self/status") as f:
+        for line in f:
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) / 1024
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
@@ -216,7 +222,8 @@ def write_report(rows, args):
     per_pixel = ref.get("cpu_seconds", ref["seconds"]) / timed[-1]["pixels"]
     lines = ["# Tiled encoding (codec.tiles): time and peak memory", "",
              f"Synthetic float32 DEM (sines and value noise, about 1500 m of relief), "
-             f"`max_error={MAX_ERROR}` m, tile step {args.tile} (tiles of {args.tile + 1} "
+             f"`max_error={MAX_ERROR}` m at level 0 (doubling each level up, the default "
+             f"`coarsen=2`), tile step {args.tile} (tiles of {args.tile + 1} "
              "samples), every pyramid level down to one tile; the raster is a memory-mapped "
              "`.npy` read one window per task. Command: `nice .venv/bin/python "
              "tools/bench_tiles.py --sizes " + " ".join(str(r["size"]) for r in rows)

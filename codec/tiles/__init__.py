@@ -27,7 +27,7 @@ DEFAULT_TILE = 1024
 
 
 def encode_tiles(raster, out, *, tile=DEFAULT_TILE, levels=None, max_error=None, rmse=None,
-                 psnr=None, metric=None, scheduler=None):
+                 psnr=None, metric=None, coarsen=2.0, scheduler=None):
     """Encode a raster as a tile set written to ``out``.
 
     Parameters
@@ -43,8 +43,13 @@ def encode_tiles(raster, out, *, tile=DEFAULT_TILE, levels=None, max_error=None,
         Pyramid levels (level ``l`` is every ``2**l``-th sample); by default down to the
         level of one tile.
     max_error, rmse, psnr : float
-        Targets over the whole raster (at least one), at every level; PSNR's peak is
-        255 or 65535 for 8/16-bit samples, the raster's range otherwise.
+        Targets over the whole raster (at least one); PSNR's peak is 255 or 65535 for
+        8/16-bit samples, the raster's range otherwise.
+    coarsen : float
+        Level ``l`` of the pyramid is held to the targets times ``coarsen ** l`` (an RMSE
+        for a PSNR): by default the error doubles with each level up, as the sample
+        spacing does, the geometric error terrain clients expect of a zoom level;
+        1 holds every level to the level-0 targets.
     metric : str, optional
         Refinement metric (`codec.METRICS`).
     scheduler : dask.distributed.Client or str, optional
@@ -57,7 +62,7 @@ def encode_tiles(raster, out, *, tile=DEFAULT_TILE, levels=None, max_error=None,
     """
     source = as_source(raster)
     layout = new_layout(source, tile, levels)
-    args = dict(max_error=max_error, rmse=rmse, psnr=psnr, metric=metric)
+    args = dict(max_error=max_error, rmse=rmse, psnr=psnr, metric=metric, coarsen=coarsen)
     make_targets(layout.dtype, layout.channels, [(0.0, 1.0)], **args)  # bad options: now
     if scheduler is None:
         def window(level, rows, cols):

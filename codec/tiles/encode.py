@@ -63,9 +63,11 @@ def minmax(pixels):
     return float(arr.min()), float(arr.max())
 
 
-def make_targets(dtype, channels, ranges, max_error=None, rmse=None, psnr=None, metric=None):
-    """The `Targets` of a raster whose windows span ``ranges`` (`minmax` of each; only
-    read for float samples and for PSNR on types other than 8/16-bit)."""
+def make_targets(dtype, channels, ranges, max_error=None, rmse=None, psnr=None, metric=None,
+                 level=0, coarsen=1.0):
+    """The `Targets` of level ``level`` of a raster whose windows span ``ranges`` (`minmax`
+    of each; only read for float samples and for PSNR on types other than 8/16-bit): the
+    level-0 targets times ``coarsen ** level``."""
     dtype = np.dtype(dtype)
     for name, value in (("max_error", max_error), ("rmse", rmse)):
         if value is not None and not (np.isfinite(value) and value >= 0):
@@ -81,6 +83,11 @@ def make_targets(dtype, channels, ranges, max_error=None, rmse=None, psnr=None, 
                                                                               hi - lo or 1.0)
         from_psnr = peak / 10.0 ** (psnr / 20.0)
         rmse = from_psnr if rmse is None else min(rmse, from_psnr)
+    if not (np.isfinite(coarsen) and coarsen >= 1):
+        raise ValueError(f"coarsen must be a number >= 1, got {coarsen}")
+    scale = float(coarsen) ** level
+    max_error = None if max_error is None else max_error * scale
+    rmse = None if rmse is None else rmse * scale
     if dtype.kind == "f" and 0 in (max_error, rmse):
         raise ValueError("an error of 0 cannot be asked of a tiled float grid: give "
                          "max_error or rmse > 0")
@@ -188,9 +195,9 @@ def plan(layout, source, targets_args, call, window):
                              and dtype not in (np.uint8, np.uint16)):
         rows, cols = layout.grid(0)
         ranges = [call(minmax, window(0, r, c)) for r in rows for c in cols]
-    targets = call(_targets_of, dtype, layout.channels, targets_args, *ranges)
     out = []
     for level in range(layout.levels):
+        targets = call(_targets_of, dtype, layout.channels, targets_args, level, *ranges)
         rows, cols = layout.grid(level)
         ys = [r[0] for r in rows] + [rows[-1][1]]
         xs = [c[0] for c in cols] + [cols[-1][1]]
@@ -207,8 +214,8 @@ def plan(layout, source, targets_args, call, window):
     return out
 
 
-def _targets_of(dtype, channels, args, *ranges):
-    return make_targets(dtype, channels, ranges, **args)
+def _targets_of(dtype, channels, args, level, *ranges):
+    return make_targets(dtype, channels, ranges, level=level, **args)
 
 
 def new_layout(source, tile, levels):
