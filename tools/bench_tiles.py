@@ -216,7 +216,6 @@ def main():
 
 
 def write_report(rows, args):
-    big = rows[-1]
     timed = [r for r in rows if "cpu_seconds" in r["serial"]] or rows
     ref = timed[-1]["serial"]
     per_pixel = ref.get("cpu_seconds", ref["seconds"]) / timed[-1]["pixels"]

@@ -24,17 +24,31 @@ def client_for(scheduler):
                         f"as 'tcp://host:8786', got {type(scheduler).__name__}")
 
 
+class _Window:
+    """A window that the task given it reads itself, on its worker."""
+
+    def __init__(self, source, level, rows, cols):
+        self.source, self.level, self.rows, self.cols = source, level, rows, cols
+
+
+def _task(function, *args):
+    """``function(*args)`` with every `_Window` read first: one task reads and encodes
+    (half the tasks, and no window sent from a worker to another)."""
+    return function(*(a.source.read(a.level, a.rows, a.cols) if isinstance(a, _Window) else a
+                      for a in args))
+
+
 def dask_calls(source):
     """``(call, window)`` for `codec.tiles.encode.plan` that build a Dask graph."""
     import dask
 
     def call(function, *args):
         # not pure: hashing every window for a key would cost a pass over the data
-        return dask.delayed(function, pure=False)(*args)
+        return dask.delayed(_task, pure=False)(function, *args)
 
     def window(level, rows, cols):
         lazy = source.lazy(level, rows, cols)
-        return lazy if lazy is not None else call(source.read, level, rows, cols)
+        return lazy if lazy is not None else _Window(source, level, rows, cols)
 
     return call, window
 
