@@ -43,30 +43,23 @@ def _star(mesh, vtri, u, out):
     or -1 if ``out`` overflows."""
     tri, half = mesh.tri, mesh.half
     t0 = vtri[u]
-    e0 = 3 * t0
+    e0 = np.int64(3 * t0)
     while tri[e0] != u:
         e0 += 1
-    count, e = 0, e0
-    while True:  # counterclockwise: the twin of the half-edge ending at u
-        if count >= out.shape[0]:
-            return -1
-        t = e // 3
-        out[count] = t
-        count += 1
-        f = half[3 * t + (e + 2) % 3]
-        if f < 0:
-            break
-        if f // 3 == t0:
-            return count
-        e = f
-    f = half[e0]
-    while f >= 0:  # on the hull: clockwise from the start
-        if count >= out.shape[0]:
-            return -1
-        t = f // 3
-        out[count] = t
-        count += 1
-        f = half[3 * t + (f + 1) % 3]
+    count = 0
+    # counterclockwise: across the half-edge that ends at u; then, if that reached the
+    # hull, clockwise from the start: across the one leaving u
+    for step in (2, 1):
+        f = e0 if step == 2 else np.int64(half[e0])
+        while f >= 0:
+            t = f // 3
+            if step == 2 and count > 0 and t == t0:
+                return count
+            if count >= out.shape[0]:
+                return -1
+            out[count] = t
+            count += 1
+            f = half[3 * t + (f + step) % 3]
     return count
 
 
@@ -364,10 +357,11 @@ def _region_fit(sw, tris, ntri, nfree, store, moved, gen):
 
 
 @jit_noalloc
-def _rings(sw, v, gen, depth):
+def _rings(sw, v, gen, depth, strip):
     """Vertices within ``depth`` edges of ``v`` (BFS) into ``sw.ring``, their levels in
     ``sw.level``; ``sw.stamp[u] == gen`` marks them. Returns their count, or -1 if there
-    are too many."""
+    are too many or, with ``strip`` given (not empty), one is in another strip than v
+    (that one unmarked: another worker may be marking it)."""
     out, stamp, level, tri = sw.ring, sw.stamp, sw.level, sw.mesh.tri
     out[0] = v
     stamp[v] = gen
@@ -385,6 +379,8 @@ def _rings(sw, v, gen, depth):
             t = sw.star[k]
             for i in range(3):
                 w = tri[3 * t + i]
+                if strip.shape[0] > 0 and strip[w] != strip[v]:
+                    return -1
                 if stamp[w] != gen:
                     if count >= out.shape[0]:
                         return -1
@@ -613,49 +609,13 @@ def _move(sw, v, cnt, x, y, nreg, gen):
 
 
 @jit_noalloc
-def _inside(sw, v, strip, depth):
-    """Do the vertices within ``depth`` rings of ``v`` all lie in its strip?
-
-    Marks them in ``sw.stamp`` with ``-(v + 1)``, a value no visit uses; a vertex of
-    another strip is not marked (another worker may be marking it)."""
-    gen = -(v + 1)
-    ring, stamp, level, tri = sw.ring, sw.stamp, sw.level, sw.mesh.tri
-    ring[0] = v
-    stamp[v] = gen
-    level[v] = 0
-    count, head = 1, 0
-    while head < count:
-        u = ring[head]
-        head += 1
-        if level[u] >= depth:
-            continue
-        ntri = _star(sw.mesh, sw.vtri, u, sw.star)
-        if ntri < 0:
-            return False
-        for k in range(ntri):
-            t = sw.star[k]
-            for i in range(3):
-                w = tri[3 * t + i]
-                if strip[w] != strip[v]:
-                    return False
-                if stamp[w] != gen:
-                    if count >= ring.shape[0]:
-                        return False
-                    stamp[w] = gen
-                    level[w] = level[u] + 1
-                    ring[count] = w
-                    count += 1
-    return True
-
-
-@jit_noalloc
 def _visit(sw, v):
     """Move vertex ``v`` to its best candidate, if any lowers the error; 1 if it moved.
 
     ``v + 1`` marks the visit's rings and region (distinct from every other visit's)."""
     gen = v + 1
     moved = 0
-    cnt = _rings(sw, v, gen, 3)
+    cnt = _rings(sw, v, gen, 3, sw.no_dirty)  # (empty: no strip limit)
     if cnt < 0:
         return 0
     nfree, nreg, area = _free_region(sw, cnt, gen)
@@ -679,7 +639,9 @@ def _visit_all(sw, k, vertices, strip, waits):
     wk = _worker(sw, k)
     moved = 0
     for v in vertices:
-        if waits.shape[0] == 0 or _inside(wk, v, strip, 4):
+        # a visit reads 3 rings, its move changes the 4th ring's rings; the check marks
+        # with -(v + 1), which no visit uses
+        if waits.shape[0] == 0 or _rings(wk, v, -(v + 1), 4, strip) >= 0:
             moved += _visit(wk, v)
         else:
             waits[v] = True
