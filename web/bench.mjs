@@ -14,7 +14,7 @@ import path from 'node:path';
 import os from 'node:os';
 import { openPage, CHROMIUM } from './browser/chromium.mjs';
 import { ROOT, pythonAssets } from './testing/python.mjs';
-import { decodeMesh, stats } from './tri.js';
+import { decode, decodeMesh, stats } from './tri.js';
 import { writeTri, rng, randomLevels } from './testing/encoder.mjs';
 
 const args = process.argv.slice(2);
@@ -99,8 +99,42 @@ function meshCost(side, grid) {
     incircle: (stats.incircle - before.incircle) / n, big: (stats.incircleBig - before.incircleBig) / n,
     planeBig: (stats.planeBig - before.planeBig) / n };
 }
+// CPU time of the same decodes in node (same V8): unlike the wall clock above, it does not
+// grow with the machine's load (a long decode is preempted more than a short one).
+function cpuTime(name) {
+  const bytes = readFileSync(path.join(DIR, `${name}.tri`));
+  const xs = [];  // the median: user time is counted in scheduler ticks
+  for (let i = 0; i < RUNS; i++) {
+    const t = process.cpuUsage();
+    decode(bytes);
+    xs.push(process.cpuUsage(t).user / 1000);
+  }
+  return xs.sort((a, b) => a - b)[xs.length >> 1];
+}
+const cpu = Object.fromEntries(['camera', 'big2048'].map((n) => [n, cpuTime(n)]));
 process.stderr.write('timing the exact fallbacks\n');
 const exact = [meshCost(16384, 64), meshCost(4096, 16)];
+
+// The plane fallback at its worst: vertex values near 2^31 (an i16 file whose samples
+// all clip) make every row of the big triangles start in BigInt; the same points with
+// small values never do. Decode (picture included) of a 4096x2048 image, 300 points.
+function planeCost(big) {
+  const random = rng(6);
+  const W = 4096, H = 2048;
+  const levels = randomLevels(random, W * H, 300, 2, [0, W - 1, (H - 1) * W, W * H - 1]);
+  const z = big ? 2 ** 31 - 1 : 100;
+  const residuals = [[z], [-z], [-z], [z]];
+  const file = writeTri({ width: W, height: H, sampleCode: 2, levels, residuals });
+  const before = stats.planeBig;
+  const xs = [];
+  for (let i = 0; i < 5; i++) {
+    const t = performance.now();
+    decode(file);
+    xs.push(performance.now() - t);
+  }
+  return { ms: xs.sort((a, b) => a - b)[2], rows: (stats.planeBig - before) / 5 };
+}
+const planes = [planeCost(false), planeCost(true)];
 
 const f = (x) => x.toFixed(1);
 const table = [
@@ -114,8 +148,10 @@ const exactTable = [
   ...exact.map((e) => `| ${e.side} | 20004 | ${Math.round(e.incircle)} | ${Math.round(e.big)} (${((100 * e.big) / e.incircle).toFixed(3)}%) | ${Math.round(e.planeBig)} | ${f(e.ms)} ms |`),
 ];
 console.log(table.join('\n'));
+console.log(`tri.js decode, CPU time in node: camera ${f(cpu.camera)} ms, big2048 ${f(cpu.big2048)} ms`);
 console.log();
 console.log(exactTable.join('\n'));
+console.log(`planes: ${f(planes[0].ms)} ms small values, ${f(planes[1].ms)} ms near 2^31 (${Math.round(planes[1].rows)} BigInt row starts)`);
 
 const md = `# tri.js decode speed in Chromium
 
@@ -135,7 +171,10 @@ The last column also gives the ratio of the medians.
 
 ${table.join('\n')}
 
-Goal: within 2x of the PNG decode (the last column at most 2).
+Goal: within 2x of the PNG decode (the last column at most 2). The wall-clock figures
+grow with the machine's load, and more for a long decode than a short one (it is
+preempted more often); the CPU time of tri.js's decode in node (same V8, user time, median
+of ${RUNS}): camera ${f(cpu.camera)} ms, big2048 ${f(cpu.big2048)} ms.
 
 ## Exact arithmetic
 
@@ -148,6 +187,11 @@ on the grid of a 16384x16384 image, against the same count of points at 4096x409
 ${process.version}, the same V8 as Chromium):
 
 ${exactTable.join('\n')}
+
+Plane values at their worst for the fallback: a 4096x2048 i16 file of 300 random points
+whose corners are +-(2^31 - 1) (every sample clips) takes ${f(planes[1].ms)} ms to decode,
+${Math.round(planes[1].rows)} row starts and predictions in BigInt, against ${f(planes[0].ms)} ms with
+corners of +-100 (${Math.round(planes[0].rows)} in BigInt).
 `;
 writeFileSync(OUT, md);
 process.stderr.write(`wrote ${path.relative(ROOT, OUT)}\n`);
