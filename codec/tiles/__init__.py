@@ -67,12 +67,11 @@ def encode_tiles(raster, out, *, tile=DEFAULT_TILE, levels=None, max_error=None,
     if scheduler is None:
         def window(level, rows, cols):
             return source.read(level, rows, cols)
-        pieces = iter(plan(layout, source, args, lambda f, *a: f(*a), window))
-        _write(layout, pieces, out)
+        _write(layout, plan(layout, source, args, lambda f, *a: f(*a), window), out)
         return layout
     from .cluster import client_for, dask_calls, run_in_order
     call, window = dask_calls(source)
-    tasks = plan(layout, source, args, call, window)
+    tasks = list(plan(layout, source, args, call, window))
     with client_for(scheduler) as client:
         _write(layout, run_in_order(client, tasks), out)
     return layout

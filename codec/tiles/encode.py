@@ -184,8 +184,9 @@ def encode_tile(pixels, top, bottom, left, right, targets, owned):
 
 
 def plan(layout, source, targets_args, call, window):
-    """Every task of a tile set, as ``call(function, *args)`` results, tiles in index
-    order: the serial loop's calls run at once, a Dask run's build its graph.
+    """Every task of a tile set, as ``call(function, *args)`` results; yields the tiles'
+    in index order: the serial loop's calls run as the tiles are asked for (each tile's
+    bytes can be written before the next is made), a Dask run's build its graph.
 
     ``window(level, rows, cols)`` gives a window's samples (or the task reading them).
     """
@@ -195,7 +196,6 @@ def plan(layout, source, targets_args, call, window):
                              and dtype not in (np.uint8, np.uint16)):
         rows, cols = layout.grid(0)
         ranges = [call(minmax, window(0, r, c)) for r in rows for c in cols]
-    out = []
     for level in range(layout.levels):
         targets = call(_targets_of, dtype, layout.channels, targets_args, level, *ranges)
         rows, cols = layout.grid(level)
@@ -208,10 +208,8 @@ def plan(layout, source, targets_args, call, window):
         for i, r in enumerate(rows):
             for j, c in enumerate(cols):
                 owned = (r[1] - r[0] + (i == 0)) * (c[1] - c[0] + (j == 0))
-                out.append(call(encode_tile, window(level, r, c), across[i][j],
-                                across[i + 1][j], down[i][j], down[i][j + 1], targets,
-                                owned))
-    return out
+                yield call(encode_tile, window(level, r, c), across[i][j], across[i + 1][j],
+                           down[i][j], down[i][j + 1], targets, owned)
 
 
 def _targets_of(dtype, channels, args, level, *ranges):
