@@ -1,12 +1,13 @@
-"""Tiled encoding: each shared border decided once as a line, each tile's inside refined
-around it.
+"""Tiled encoding: each border refined as a line from its samples alone, each tile's
+inside refined around its borders.
 
 Tiles are ``T + 1`` samples a side and overlap by one row or column. A border between
-two tiles (and the raster's own edge) is refined alone as a one-row image; both tiles
-then insert exactly those vertices (`codec.refine.Refiner.insert`) and refine only their
-inside. No border pixel can become a vertex of a tile: the refiner is given, on the
-border, what the border vertices draw there, so its error is zero and no pixel of it is
-ever a candidate. The border's pixels are drawn from its vertices alone (on a hull edge
+two tiles (and the raster's own edge) is refined alone as a one-row image, a function of
+its samples and the targets only: both tiles compute it, get the same vertices, insert
+exactly those (`codec.refine.Refiner.insert`) and refine only their inside. So tiles need
+nothing from each other: one task a tile. No border pixel can become a vertex of a tile:
+the refiner is given, on the border, what the border vertices draw there, so its error
+is zero and no pixel of it is ever a candidate. The border's pixels are drawn from its vertices alone (on a hull edge
 every triangle's plane is the line between its two ends, section 9 of the spec), so both
 tiles draw them alike: the same vertices, the same values, no crack and no T-junction.
 
@@ -130,16 +131,16 @@ def encode_edge(line, targets):
     return np.sort(res.points[:, 0])[1:-1]
 
 
-def encode_tile(pixels, top, bottom, left, right, targets, owned):
+def encode_tile(pixels, targets, owned):
     """The .tri bytes of one tile.
+
+    Its four borders are refined first (`encode_edge`), from their samples alone: the
+    neighbour that shares a border refines the same samples to the same vertices.
 
     Parameters
     ----------
     pixels : ndarray (h, w) or (h, w, channels)
         The tile's samples, borders included.
-    top, bottom, left, right : ndarray of int
-        Positions of the vertices inside each border (`encode_edge`), along x for top and
-        bottom, along y for left and right.
     targets : Targets
     owned : int
         Pixels whose squared error this tile answers for (its own, less the rows and
@@ -147,6 +148,8 @@ def encode_tile(pixels, top, bottom, left, right, targets, owned):
     """
     pixels = np.asarray(pixels)
     h, w = pixels.shape[:2]
+    top, bottom = encode_edge(pixels[:1], targets), encode_edge(pixels[-1:], targets)
+    left, right = encode_edge(pixels[:, :1], targets), encode_edge(pixels[:, -1:], targets)
     q = targets.quantizer
     coded = q.forward(pixels)
     shown = coded.copy()
@@ -199,17 +202,10 @@ def plan(layout, source, targets_args, call, window):
     for level in range(layout.levels):
         targets = call(_targets_of, dtype, layout.channels, targets_args, level, *ranges)
         rows, cols = layout.grid(level)
-        ys = [r[0] for r in rows] + [rows[-1][1]]
-        xs = [c[0] for c in cols] + [cols[-1][1]]
-        across = [[call(encode_edge, window(level, (y, y), c), targets) for c in cols]
-                  for y in ys]
-        down = [[call(encode_edge, window(level, r, (x, x)), targets) for x in xs]
-                for r in rows]
         for i, r in enumerate(rows):
             for j, c in enumerate(cols):
                 owned = (r[1] - r[0] + (i == 0)) * (c[1] - c[0] + (j == 0))
-                yield call(encode_tile, window(level, r, c), across[i][j], across[i + 1][j],
-                           down[i][j], down[i][j + 1], targets, owned)
+                yield call(encode_tile, window(level, r, c), targets, owned)
 
 
 def _targets_of(dtype, channels, args, level, *ranges):
