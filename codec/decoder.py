@@ -75,12 +75,14 @@ class Decoder:
                 raise TriFormatError("stream CRC mismatch: the file is corrupt", "stream-crc")
             self._crc_checked = True
         stream = bytes(self._buffer[lay.stream_start:lay.stream_start + lay.stream_length])
-        before = self.points_done
+        before, was_complete = self.points_done, self.complete
         self._decode(stream, whole)
         if whole and not self.complete and self.levels_done == len(lay.header.levels):
             self._check_end(lay.stream_length)
             self.complete = True
-        if self.draw and self.points_done > before and self._drawable():
+        # a picture when points arrive, and once more when the file is known whole
+        fresh = self.points_done > before or self.complete > was_complete
+        if self.draw and fresh and self._drawable():
             return self.image()
         return None
 
@@ -118,6 +120,10 @@ class Decoder:
                 raise TriFormatError(f"level {k}: integer longer than the coder allows",
                                      "value-range")
             if status == entropy.NEED_BYTES:
+                if whole:
+                    raise TriFormatError(f"level {k}: the stream ends before its points "
+                                         f"(more than {entropy.READ_AHEAD} bytes past its "
+                                         "end)", "stream-length")
                 return
             if len(self._pending_xy) < h.levels[k]:
                 continue

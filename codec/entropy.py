@@ -246,11 +246,13 @@ class StreamDecoder:
     def points(self, data, complete, n, with_gaps, limit):
         """Up to ``n`` points from the stream bytes ``data`` received so far.
 
-        ``complete``: ``data`` is the whole stream (missing bytes then read as 0).
+        ``complete``: ``data`` is the whole stream (missing bytes then read as 0, up to
+        `READ_AHEAD` of them: a point that needs more stops with `NEED_BYTES`, which for
+        a complete stream means it is too short).
         Returns ``(gaps, values_u, status)``; gaps and values hold the points decoded.
         """
         data = np.frombuffer(data, np.uint8)
-        avail = np.iinfo(np.int64).max if complete else len(data)
+        avail = len(data) + (READ_AHEAD if complete else 0)
         if not self._started:
             if not complete and len(data) < 5:
                 return np.empty(0, np.int64), np.empty((0, self.channels), np.int64),                     NEED_BYTES

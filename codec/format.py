@@ -31,6 +31,7 @@ V3_SIGNATURE = b"\x89TRI\r\n\x1a\n"
 MAX_VARINT_BYTES = 5
 MAX_LEVELS = 255
 MAX_CHUNK = 1 << 24
+MAX_STREAM = (1 << 32) - 1
 _CRC = struct.Struct(">I")
 _FLOATS = struct.Struct(">dd")  # step, offset of float sample types
 
@@ -364,5 +365,8 @@ def read_layout(data, max_pixels=MAX_PIXELS):
     (crc,) = _CRC.unpack_from(data, crc_at)
     if crc != crc32(bytes(data[:crc_at])):
         raise TriFormatError("header CRC mismatch: the file is corrupt", "header-crc")
+    if stream_length > MAX_STREAM:
+        raise TriFormatError(f"stream length {stream_length} over {MAX_STREAM}",
+                             "header-range")
     header.validate(max_pixels)
     return Layout(header, crc_at + _CRC.size, stream_length)

@@ -90,9 +90,10 @@ def raw_header(width=16, height=12, layout=0, metric=0, grid=1, step=b"\x01\x00"
             + b"".join(v(n) for n in levels) + chunks)
 
 
-def assemble(fields, stream, version=fmt.VERSION):
-    """Signature, version, fields, stream length, both CRCs."""
-    head = fmt.SIGNATURE + bytes([version]) + fields + fmt.pack_varint(len(stream))
+def assemble(fields, stream, version=fmt.VERSION, length=None):
+    """Signature, version, fields, stream length (the stream's, or ``length``), both CRCs."""
+    head = (fmt.SIGNATURE + bytes([version]) + fields
+            + fmt.pack_varint(len(stream) if length is None else length))
     return (head + struct.pack(">I", zlib.crc32(head)) + stream
             + struct.pack(">I", zlib.crc32(stream)))
 
@@ -154,6 +155,9 @@ def invalid_cases():
         "value-too-large": ("value-range", assemble(raw_header(), tokens(
             [1 << 31, 20, 30, 40], [(5, 1), (40, -2), (60, 3)]))),
         "stream-extra-bytes": ("stream-length", assemble(raw_header(), GOOD_STREAM + bytes(5))),
+        "stream-cut-short": ("stream-length", assemble(raw_header(), GOOD_STREAM[:-6])),
+        "stream-length-too-big": ("header-range", assemble(raw_header(), GOOD_STREAM,
+                                                           length=1 << 32)),
         "trailing-data": ("trailing-data", good + b"\x00"),
     }
 
