@@ -14,6 +14,11 @@ exactly the area of ``R`` (a candidate failing that check is skipped). On both
 triangulations of ``R`` the values of ``v`` and ``N1`` are refit by a small dense least
 squares, the other vertices fixed, so the local error change is the global one.
 
+A pass triangulates once; a move then replaces R's triangles in that mesh, so every
+visit sees the current mesh and values. Wide images are cut into vertical strips whose
+interiors are visited on threads, two strips apart at a time (`_sweep`); the points do
+not depend on the number of threads.
+
 Measured at equal point counts (camera, astronaut and coffee at 0.4-2 % of the pixels):
 +1.3..2.6 dB PSNR after the global refit. Relocating for the full mesh makes the earlier
 progressive prefixes somewhat worse (-0.2..-1.3 dB at the level before last).
