@@ -132,21 +132,15 @@ READ_MB_S = 300.0  # a shared disk or network store serving every worker
 
 
 def n_tasks(size, tile):
-    """Tasks of a size-square float raster: window reads and encodes of every tile and
-    border, and the range pass over level 0."""
+    """Tasks of a size-square float raster: one a tile, and the range pass over level 0."""
     from codec.tiles.layout import Layout
     lay = Layout(size, size, tile, 1, np.dtype(np.float32), 1)
     levels = 1
     while max(lay.shape(levels - 1)) > tile + 1:
         levels += 1
-    total = 0
-    for level in range(levels):
-        rows, cols = lay.grid(level)
-        r, c = len(rows), len(cols)
-        total += 2 * (r * c + (r + 1) * c + r * (c + 1))
-        if level == 0:
-            total += 2 * r * c
-    return total
+    lay = Layout(size, size, tile, 1, np.dtype(np.float32), levels)
+    rows, cols = lay.grid(0)
+    return lay.count() + len(rows) * len(cols)
 
 
 def model(pixels, workers, per_pixel, tile):
@@ -270,8 +264,8 @@ def write_report(rows, args):
               f"step 1024, {n_tasks(32768, 1024)} tasks) and the work's own limit is near "
               f"one worker per tile ({(32768 // args.tile) ** 2} full-resolution tiles at "
               f"step {args.tile}); the pyramid's top levels are a few tiles, a small share "
-              "of the work, which run while level 0 finishes (a level needs only its own "
-              "borders). The client writes the tiles in index order, megabytes in all.", "",
+              "of the work, which run beside level 0's (no tile waits for another). The "
+              "client writes the tiles in index order, megabytes in all.", "",
               "![time against pixels](tiles-scaling.png)", ""]
     with open(os.path.join(ROOT, "docs", "bench_tiles.md"), "w") as f:
         f.write("\n".join(lines))
