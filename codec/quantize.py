@@ -10,6 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import format as fmt
+from ._jit import jit
 
 FLOAT_LEVELS = 65535
 """Float grids with no error target get ``step = range / FLOAT_LEVELS`` (16-bit precision)."""
@@ -41,14 +42,12 @@ class Quantizer:
         if self.dtype.kind == "f":
             out = (self.offset + self.step * coded.astype(np.float64)).astype(self.dtype)
         else:
-            values = coded if (self.step, self.offset) == (1, 0) else \
-                coded * int(self.step) + int(self.offset)
-            if self.transform == fmt.TRANSFORM_YCOCG_R:
-                values = ycocg_inverse(values)
             info = np.iinfo(self.dtype)
-            # clipped straight into the sample type: no second int64 image
-            out = np.empty(values.shape, self.dtype)
-            np.clip(values, info.min, info.max, out=out, casting="unsafe")
+            out = np.empty(coded.shape, self.dtype)
+            # one pass, straight into the sample type: no int64 temporaries
+            _to_samples(coded.reshape(-1, coded.shape[-1]), int(self.step), int(self.offset),
+                        self.transform == fmt.TRANSFORM_YCOCG_R, info.min, info.max,
+                        out.reshape(-1, coded.shape[-1]))
         return out if self.channels > 1 else out[:, :, 0]
 
     def coarser(self, factor):
@@ -156,6 +155,25 @@ def _exact_step(arr, lo, span, coarsest):
                      "code; give max_error (or rmse) > 0")
 
 
+@jit
+def _to_samples(coded, step, offset, ycocg, lo, hi, out):
+    """``offset + step * coded``, YCoCg-R inverted if ``ycocg``, clipped to lo..hi."""
+    for i in range(coded.shape[0]):
+        if ycocg:
+            y = coded[i, 0] * step + offset
+            co = coded[i, 1] * step + offset
+            cg = coded[i, 2] * step + offset
+            t = y - (cg >> 1)
+            g = cg + t
+            b = t - (co >> 1)
+            out[i, 0] = min(max(b + co, lo), hi)
+            out[i, 1] = min(max(g, lo), hi)
+            out[i, 2] = min(max(b, lo), hi)
+        else:
+            for c in range(coded.shape[1]):
+                out[i, c] = min(max(coded[i, c] * step + offset, lo), hi)
+
+
 def ycocg_forward(rgb):
     r, g, b = rgb[..., 0], rgb[..., 1], rgb[..., 2]
     co = r - b
@@ -163,12 +181,3 @@ def ycocg_forward(rgb):
     cg = g - t
     y = t + (cg >> 1)
     return np.stack([y, co, cg], axis=-1)
-
-
-def ycocg_inverse(ycc):
-    y, co, cg = ycc[..., 0], ycc[..., 1], ycc[..., 2]
-    t = y - (cg >> 1)
-    g = cg + t
-    b = t - (co >> 1)
-    r = b + co
-    return np.stack([r, g, b], axis=-1)
