@@ -141,10 +141,10 @@ def webp6(arr, q):
 
 def peak_rss_mb(side):
     """Peak RSS (MB) of a fresh process making the default .tri file of ``photo(side)``,
-    and of the same process before it (imports, image, compiled kernels loaded)."""
+    and of the same process before it (imports and image). The kernels are loaded from
+    the cache this process's warm-up wrote (compiling would add its own peak)."""
     script = ("import resource, sys; sys.path.insert(0, sys.argv[1]); import bench_speed as b;"
               "from bench_common import codec; img = b.photo(int(sys.argv[2]));"
-              "codec.encode(img[:64, :64], density=0.05);"
               "r0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss;"
               "codec.encode(img, density=b.DENSITY);"
               "r1 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss;"
