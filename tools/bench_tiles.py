@@ -220,7 +220,7 @@ def write_report(rows, args):
              "samples), every pyramid level down to one tile; the raster is a memory-mapped "
              "`.npy` read one window per task. Command: `nice .venv/bin/python "
              "tools/bench_tiles.py --sizes " + " ".join(str(r["size"]) for r in rows)
-             + f" --tile {args.tile}`, on the shared 2-core machine with other engineers' "
+             + f" --tile {args.tile}` (rebuilt from its rows with `--from-log`), on the shared 2-core machine with other engineers' "
              "jobs running un-niced: wall times are upper bounds and the 2-worker speed-up "
              "is mostly a measure of what the other jobs left; CPU seconds are the work.", "",
              "| size | raw MB | tile set KB | level 0 KB | bits/sample (level 0) | serial s "
@@ -246,9 +246,13 @@ def write_report(rows, args):
     t1, t2, t64 = (model(full, n, per_pixel, args.tile) for n in (1, 2, 64))
     lines += ["", "## Extrapolation (on paper)", "",
               f"The work grows with the pixels: {per_pixel * 1e6:.2f} CPU s a megapixel at "
-              f"{timed[-1]['size']}^2, and peak memory does not grow with the raster (one "
-              "tile's window, its float64 coded copies and the refiner's arrays, on top of "
-              "the ~200 MB of numpy and numba). So 32768^2 (4 GB raw, 1.07 GP) would take "
+              f"{timed[-1]['size']}^2, and peak memory hardly grows with the raster "
+              f"(serially {rows[0]['serial']['rss_mb']:.0f} MB at {rows[0]['size']}^2, "
+              f"{rows[-1]['serial']['rss_mb']:.0f} MB at {rows[-1]['size']}^2: one tile's "
+              "window, its float64 coded copies and the refiner's arrays on top of the "
+              "~200 MB of numpy and numba; what grows is the coarse levels' strided reads, "
+              "whose pages span more of the raster's width, and on the Dask client the "
+              "graph). So 32768^2 (4 GB raw, 1.07 GP) would take "
               f"about {t1 / 60:.0f} min on one uncontended worker, {t2 / 60:.0f} min on 2, "
               f"and {t64 / 60:.1f} min on 64, in the peak RSS of the rows above.", "",
               f"The model of the plot: CPU work / workers + {SCHEDULER_S * 1000:.0f} ms of "
