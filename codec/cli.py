@@ -38,6 +38,15 @@ Examples:
   tri-info photo.tri
   tri-info photo.tri --compare photo.png            RMSE, PSNR and max error
 """
+_TILE_EXAMPLES = """\b
+Examples:
+  tri-tile dem.tif -o dem.tts --max-error 0.5       crack-free tiles, every sample within 0.5
+  tri-tile dem.npy -o dem.tts --psnr 50 --tile 512 --scheduler tcp://host:8786
+"""
+_SCHEDULER = click.option(
+    "--scheduler", metavar="ADDRESS",
+    help="A dask.distributed scheduler (e.g. tcp://host:8786): the work runs there as "
+         "tasks, with the same bytes as on one machine.")
 _MAX_PIXELS = click.option(
     "--max-pixels", type=click.IntRange(min=0), default=fmt.MAX_PIXELS, show_default=True,
     help="Refuse images of more pixels (a guard against hostile files; 0: no limit).")
@@ -105,16 +114,17 @@ def _encode_file(src, dst, options, show_progress, keep_metadata=True):
               help="Passes moving the points to better pixels: slower, sharper (0: none).")
 @click.option("--levels", type=click.IntRange(1, 255),
               help="Most levels after the corners (1: one level, the best non-progressive "
-                   "file) [default: levels growing 2x].")
+                   "file) [default: levels growing 8x].")
 @click.option("--no-metadata", is_flag=True,
               help="Leave out the ICC profile, EXIF orientation and georeferencing.")
 @click.option("-j", "--jobs", type=click.IntRange(min=1), default=1, show_default=True,
-              help="Processes for several inputs.")
+              help="Processes for several inputs on this machine.")
+@_SCHEDULER
 @click.option("-q", "--quiet", is_flag=True, help="No progress bar and no summary.")
 @_VERSION()
 @_one_line_errors
 def encode(inputs, output, metric, points, density, rmse, psnr, max_error, max_bytes, effort,
-           levels, no_metadata, jobs, quiet):
+           levels, no_metadata, jobs, scheduler, quiet):
     """Encode images (PNG, TIFF, ... or .npy grids) as .tri files.
 
     With no stop rule the encoder keeps 1% of the pixels. A target (--rmse, --psnr,
@@ -123,6 +133,14 @@ def encode(inputs, output, metric, points, density, rmse, psnr, max_error, max_b
     """
     options = dict(metric=metric, points=points, density=density, rmse=rmse, psnr=psnr,
                    max_error=max_error, max_bytes=max_bytes, effort=effort, levels=levels)
+    if scheduler is not None:
+        if not os.path.isdir(output):
+            raise ValueError(f"--scheduler writes into an existing folder, not {output!r}")
+        from .tiles import encode_files  # dask only when a cluster is asked for
+        for dst in encode_files(inputs, output, scheduler=scheduler, **options):
+            if not quiet:
+                click.echo(f"{dst}: {os.path.getsize(dst)} bytes", err=True)
+        return
     if len(inputs) == 1 and not os.path.isdir(output):
         pairs = [(inputs[0], output)]
     else:
@@ -328,3 +346,30 @@ def _echo_comparison(data, path, max_pixels):
     psnr = 20 * np.log10(peak / rmse) if rmse > 0 else float("inf")
     click.echo(f"RMSE {rmse:.4f}, PSNR {psnr:.2f} dB (peak {peak:g}), max error "
                f"{np.abs(err).max():g}")
+
+
+@click.command(epilog=_TILE_EXAMPLES)
+@click.argument("source")
+@click.option("-o", "--output", required=True, help="Output tile set (.tts).")
+@click.option("--tile", type=click.IntRange(16, 16383), default=1024, show_default=True,
+              help="Tile step: tiles of TILE + 1 samples sharing their border rows.")
+@click.option("--max-error", type=click.FloatRange(min=0),
+              help="Bound on every sample of every tile.")
+@click.option("--rmse", type=click.FloatRange(min=0), help="Target RMSE over the whole raster.")
+@click.option("--psnr", type=float, help="Target PSNR over the whole raster.")
+@click.option("--metric", type=click.Choice(METRICS, case_sensitive=False),
+              help="Refinement metric.")
+@click.option("--levels", type=click.IntRange(min=1),
+              help="Pyramid levels [default: down to one tile].")
+@click.option("--coarsen", type=click.FloatRange(min=1), default=2.0, show_default=True,
+              help="Each pyramid level's targets are this many times looser.")
+@_SCHEDULER
+@_VERSION()
+@_one_line_errors
+def tile(source, output, tile, max_error, rmse, psnr, metric, levels, coarsen, scheduler):
+    """Encode a raster of any size (.npy, GeoTIFF, .zarr) as a set of crack-free .tri
+    tiles with a pyramid, read by windows (see format_spec/tiles.md)."""
+    from .tiles import encode_tiles  # dask only for tile sets
+    encode_tiles(source, output, tile=tile, levels=levels, max_error=max_error, rmse=rmse,
+                 psnr=psnr, metric=metric, coarsen=coarsen, scheduler=scheduler)
+    click.echo(f"{source} -> {output}: {os.path.getsize(output)} bytes", err=True)

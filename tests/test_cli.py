@@ -324,3 +324,27 @@ def test_sixteen_bit_rgb_png_is_coded_losslessly_at_full_depth(runner, tmp_path)
     np.testing.assert_array_equal(codec.decode(tri.read_bytes()), arr)
     result = runner.invoke(cli.info, [str(tri), "--compare", str(src)])
     assert "max error 0" in result.output and "(peak 65535)" in result.output
+
+
+def test_tile_sets_and_batches_on_a_cluster(runner, tmp_path):
+    from dask.distributed import LocalCluster
+    from codec.tiles import TileSet
+    dem = np.load(DATA / "jacksboro-dem-48.npy")
+    src = tmp_path / "dem.npy"
+    np.save(src, dem)
+    out = tmp_path / "dem.tts"
+    result = runner.invoke(cli.tile, [str(src), "-o", str(out), "--tile", "16",
+                                      "--max-error", "2"])
+    assert result.exit_code == 0, result.output
+    with TileSet(str(out)) as tiles:
+        assert np.abs(tiles.read() - dem).max() <= 2
+    folder = tmp_path / "out"
+    folder.mkdir()
+    with LocalCluster(n_workers=1, processes=False, dashboard_address=None) as cluster:
+        result = runner.invoke(cli.encode, [str(DATA / "moon-64.png"), str(src), "-o",
+                                            str(folder), "--points", "60", "--scheduler",
+                                            cluster.scheduler_address])
+    assert result.exit_code == 0, result.output
+    moon = (folder / "moon-64.tri").read_bytes()
+    assert moon == codec.encode(np.asarray(Image.open(DATA / "moon-64.png")), points=60)
+    assert (folder / "dem.tri").exists()

@@ -6,7 +6,6 @@ windows are read by the workers (from a path both can open, or as slices of a
 tiles' bytes in index order as they arrive, so the file is that of the serial run.
 """
 import contextlib
-import os
 
 
 @contextlib.contextmanager
@@ -66,9 +65,5 @@ def encode_file(src, dst, options):
     """Encode one image file to ``dst`` (a .tri file); returns ``dst``."""
     from .. import encoder, io
     image, chunks = io.read_image(src)
-    data = encoder.encode(image, chunks=chunks, **options)
-    tmp = f"{dst}.part"
-    with open(tmp, "wb") as f:
-        f.write(data)
-    os.replace(tmp, dst)
+    io.write_bytes(dst, encoder.encode(image, chunks=chunks, **options))
     return dst
