@@ -110,8 +110,8 @@ class Decoder:
             k = self.levels_done
             want = h.levels[k] - len(self._pending_xy)
             # in batches: memory follows the points decoded, not the level table
-            gaps, values_u, status = self._stream.points(stream, whole, min(want, BATCH),
-                                                         k > 0, cells)
+            gaps, values_u, status = self._stream.points(
+                stream, whole, min(want, BATCH), fmt.point_syntax(k, h.channels), cells)
             if len(values_u):
                 self._accept(k, gaps, values_u, cells)
             if status == entropy.BAD_POSITION:

@@ -71,12 +71,14 @@ def write(points, values, header):
         else:  # ascending grid index, coded as gaps
             order = np.argsort(header.grid_index(xy), kind="stable")
         xy, vals = xy[order], vals[order]
-        columns = [fmt.zigzag(vals - mesh.predict(xy))]
-        if k:
-            columns.insert(0, np.diff(header.grid_index(xy), prepend=-1)[:, None] - 1)
-        point_tokens = np.column_stack(columns)
+        syntax = fmt.point_syntax(k, header.channels)
+        gaps = np.diff(header.grid_index(xy), prepend=-1) - 1
+        residuals = fmt.zigzag(vals - mesh.predict(xy))
+        point_tokens = np.empty((size, len(syntax)), np.int64)
+        point_tokens[:, syntax == entropy.GAP_BANK] = gaps[:, None]
+        point_tokens[:, syntax != entropy.GAP_BANK] = residuals
         tokens.append(point_tokens.ravel())
-        banks.append(np.tile(np.arange(point_tokens.shape[1]) + (0 if k else 1), size))
+        banks.append(np.tile(syntax, size))
         mesh.add(xy, vals)
         start += size
     stream = entropy.encode_stream(np.concatenate(banks), np.concatenate(tokens),

@@ -25,6 +25,8 @@ BANK = MAX_K + MAX_K * MAX_K  # unary models, then mantissa models per (k, bit)
 TOP = 1 << 24
 READ_AHEAD = 4  # bytes past the stream's end the decoder may read (as 0), and so may be dropped
 
+GAP_BANK = 0  # position gaps; channel c's values use bank 1 + c
+
 # why `StreamDecoder.points` stopped
 DONE, NEED_BYTES, BAD_POSITION, BAD_VALUE = range(4)
 
@@ -190,9 +192,10 @@ def _undo(st, saved, models, log):
 
 
 @jit
-def _decode_points(data, avail, st, models, with_gaps, limit, gaps, values, log):
-    """Decode up to ``len(values)`` points (a gap if ``with_gaps``, then a value per
-    channel) from the decoder state ``st`` (code, range, bytes read).
+def _decode_points(data, avail, st, models, syntax, limit, gaps, values, log):
+    """Decode up to ``len(values)`` points, each a token per bank of ``syntax`` (a
+    `GAP_BANK` token is its position gap, the others its values in order), from the
+    decoder state ``st`` (code, range, bytes read).
 
     Returns ``(count, status)``: the points decoded whose bytes all lie in the first
     ``avail``, and why decoding stopped there: `DONE`, `NEED_BYTES` (the next point
@@ -203,18 +206,20 @@ def _decode_points(data, avail, st, models, with_gaps, limit, gaps, values, log)
         saved[:] = st
         log[0, 0] = 0
         status = DONE
-        if with_gaps:
-            gaps[n] = _decode_uint(st, data, models, 0, log)
-            if gaps[n] < 0:
+        c = 0
+        for bank in syntax:
+            u = _decode_uint(st, data, models, bank, log)
+            if u < 0:
                 status = BAD_VALUE
-            elif gaps[n] >= limit:
-                status = BAD_POSITION
-        for c in range(values.shape[1]):
-            if status != DONE:
                 break
-            values[n, c] = _decode_uint(st, data, models, 1 + c, log)
-            if values[n, c] < 0:
-                status = BAD_VALUE
+            if bank == GAP_BANK:
+                gaps[n] = u
+                if u >= limit:
+                    status = BAD_POSITION
+                    break
+            else:
+                values[n, c] = u
+                c += 1
         # decisions made on received bytes are exact, so are the errors they find
         if st[2] > avail:
             _undo(st, saved, models, log)
@@ -243,26 +248,30 @@ class StreamDecoder:
         """``P``: bytes the range decoder has read, its first five included."""
         return int(self.state[2])
 
-    def points(self, data, complete, n, with_gaps, limit):
-        """Up to ``n`` points from the stream bytes ``data`` received so far.
+    def points(self, data, complete, n, syntax, limit):
+        """Up to ``n`` points of token banks ``syntax`` (`codec.format.point_syntax`)
+        from the stream bytes ``data`` received so far.
 
         ``complete``: ``data`` is the whole stream (missing bytes then read as 0, up to
         `READ_AHEAD` of them: a point that needs more stops with `NEED_BYTES`, which for
-        a complete stream means it is too short).
-        Returns ``(gaps, values_u, status)``; gaps and values hold the points decoded.
+        a complete stream means it is too short). ``limit`` bounds the gaps.
+        Returns ``(gaps, values_u, status)`` for the points decoded (no gaps without a
+        `GAP_BANK` in ``syntax``).
         """
         data = np.frombuffer(data, np.uint8)
-        avail = len(data) + (READ_AHEAD if complete else 0)
+        syntax = np.asarray(syntax, np.int64)
+        has_gaps = bool((syntax == GAP_BANK).any())
+        values = np.empty((n, int((syntax != GAP_BANK).sum())), np.int64)
+        gaps = np.zeros(n, np.int64)
         if not self._started:
             if not complete and len(data) < 5:
-                return np.empty(0, np.int64), np.empty((0, self.channels), np.int64),                     NEED_BYTES
+                return gaps[:0], values[:0], NEED_BYTES
             _start(self.state, data)
             self._started = True
-        gaps = np.zeros(n, np.int64)
-        values = np.empty((n, self.channels), np.int64)
-        count, status = _decode_points(data, avail, self.state, self.models, with_gaps,
-                                       limit, gaps, values, self._log)
-        return gaps[:count if with_gaps else 0], values[:count], status
+        avail = len(data) + (READ_AHEAD if complete else 0)
+        count, status = _decode_points(data, avail, self.state, self.models, syntax, limit,
+                                       gaps, values, self._log)
+        return gaps[:count if has_gaps else 0], values[:count], status
 
 
 @jit

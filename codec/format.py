@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import entropy
 from .delaunay import MAX_SIDE
 
 
@@ -286,6 +287,14 @@ class Header:
         """``(x, y)`` pixels of grid indices: the inverse of `grid_index`."""
         return np.stack([index % self.grid_width, index // self.grid_width], axis=1) * \
             self.grid
+
+
+def point_syntax(level, channels):
+    """The level syntax (spec section 4): the context banks of one point's tokens in
+    stream order, its position gap (none for level 0, the corners), then a value per
+    channel. `codec.encoder.write` writes by it and `codec.decoder.Decoder` reads by it."""
+    values = [1 + c for c in range(channels)]
+    return np.array(values if level == 0 else [entropy.GAP_BANK] + values, np.int64)
 
 
 def corners(width, height):

@@ -95,7 +95,7 @@ def test_stream_round_trip_drops_trailing_zero_bytes():
         data = entropy.encode_stream(np.ones(len(values)), values, 1)
         for padding in (b"", bytes(entropy.READ_AHEAD)):  # the dropped bytes were zeros
             dec = entropy.StreamDecoder(1)
-            _, out, status = dec.points(data + padding, True, len(values), False, 1)
+            _, out, status = dec.points(data + padding, True, len(values), [1], 1)
             assert status == entropy.DONE and (out[:, 0] == values).all()
         trimmed += data[-1:] != b"\0"
     assert trimmed >= 280  # fixed seed: 283 of 300
@@ -105,7 +105,7 @@ def test_stream_integers_at_the_coder_limits():
     big = entropy.MAX_TOKEN - 1  # the largest codable integer: a unary run of 45
     data = entropy.encode_stream([1, 1, 1], [big, 0, big], 1)
     dec = entropy.StreamDecoder(1)
-    _, values, status = dec.points(data, True, 3, False, 1)
+    _, values, status = dec.points(data, True, 3, [1], 1)
     assert status == entropy.DONE and values[:, 0].tolist() == [big, 0, big]
     with pytest.raises(ValueError, match="codable range"):
         entropy.encode_stream([1], [entropy.MAX_TOKEN], 1)
@@ -113,7 +113,7 @@ def test_stream_integers_at_the_coder_limits():
     out = np.zeros(64, np.uint8)
     end = entropy._encode_tokens(np.array([1]), np.array([entropy.MAX_TOKEN]),
                                  entropy.new_models(1), out)
-    _, _, status = entropy.StreamDecoder(1).points(out[:end].tobytes(), True, 1, False, 1)
+    _, _, status = entropy.StreamDecoder(1).points(out[:end].tobytes(), True, 1, [1], 1)
     assert status == entropy.BAD_VALUE
 
 
@@ -126,7 +126,8 @@ def test_points_need_all_their_bytes_and_wait_for_more():
     seen = 0
     dec = entropy.StreamDecoder(1)
     for cut in range(len(data) + 1):
-        g, v, status = dec.points(data[:cut], cut == len(data), 200 - seen, True, 1 << 40)
+        g, v, status = dec.points(data[:cut], cut == len(data), 200 - seen,
+                                  fmt.point_syntax(1, 1), 1 << 40)
         assert (g == gaps[seen:seen + len(g)]).all() and (v[:, 0] == values[seen:seen + len(v)]).all()
         seen += len(g)
         assert status in (entropy.NEED_BYTES, entropy.DONE)
