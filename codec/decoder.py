@@ -81,7 +81,7 @@ class Decoder:
             self._check_end(lay.stream_length)
             self.complete = True
         # a picture when points arrive, and once more when the file is known whole
-        fresh = self.points_done > before or self.complete > was_complete
+        fresh = self.points_done > before or (self.complete and not was_complete)
         if self.draw and fresh and self._drawable():
             return self.image()
         return None
@@ -163,10 +163,12 @@ class Decoder:
         self._pending_values = np.concatenate([self._pending_values, values])
 
     def _check_end(self, length):
+        # reading past length + READ_AHEAD already stopped `_decode`; here, extra bytes
         read = self._stream.bytes_read
-        if not length <= read <= length + entropy.READ_AHEAD:
+        if read < length:
             raise TriFormatError(f"the stream has {length} bytes where its points need "
-                                 f"{read - entropy.READ_AHEAD}..{read}", "stream-length")
+                                 f"{max(read - entropy.READ_AHEAD, 0)}..{read}",
+                                 "stream-length")
 
     def _drawable(self):
         return self.levels_done > 0
@@ -175,19 +177,19 @@ class Decoder:
         """The picture of the points decoded so far."""
         if not self._drawable():
             raise TriFormatError("no picture yet: the image corners have not arrived")
-        try:
-            coded = self._mesh.draw(self._pending_xy, self._pending_values)
-        except ValueError as exc:
-            raise TriFormatError(str(exc), "position") from None
-        return self._quantizer.inverse(coded)
+        return self._quantizer.inverse(self._current_mesh().draw())
 
     def mesh(self):
         """``(points, values, triangles)`` of the points decoded so far (coded values)."""
-        m = self._mesh
-        if len(self._pending_xy):
-            m = m._copy(len(self._pending_xy))
-            m.add(self._pending_xy, self._pending_values)
+        m = self._current_mesh()
         return m.xy[:m.n].copy(), m.values[:m.n].copy(), m.triangles()
+
+    def _current_mesh(self):
+        """The complete levels' mesh with the next level's points decoded so far."""
+        try:
+            return self._mesh.with_points(self._pending_xy, self._pending_values)
+        except ValueError as exc:
+            raise TriFormatError(str(exc), "position") from None
 
 
 def _decoder_for(data, level, strict, max_pixels):
@@ -242,7 +244,7 @@ def read_header(data, *, max_pixels=fmt.MAX_PIXELS):
 
     Raises `TriFormatError` if ``data`` ends inside the header or breaks a header rule.
     """
-    layout = fmt.read_layout(bytes(data[:]), max_pixels)
+    layout = fmt.read_layout(bytes(data), max_pixels)
     if layout is None:
         raise TriFormatError("file ends inside its header")
     return layout.header

@@ -41,13 +41,19 @@ class ProgressiveMesh:
         if not self.line:
             self.mesh = delaunay.grow_mesh(self.mesh, capacity)
 
-    def _copy(self, room):
-        """An independent copy with room for ``room`` more points."""
-        other = ProgressiveMesh(self.width, self.height, self.channels, self.n + room)
+    def with_points(self, xy, values):
+        """This mesh plus the points ``xy`` with ``values``, as a new mesh (this one is
+        kept as it is: the part of a level received so far is drawn, not yet added).
+
+        Raises ``ValueError`` as `add` does."""
+        if not len(xy):
+            return self
+        other = ProgressiveMesh(self.width, self.height, self.channels, self.n + len(xy))
         other.xy[:self.n], other.values[:self.n] = self.xy[:self.n], self.values[:self.n]
         other.n = self.n
         if not self.line:
-            other.mesh = delaunay.grow_mesh(self.mesh, self.n + room)
+            other.mesh = delaunay.grow_mesh(self.mesh, self.n + len(xy))
+        other.add(xy, values)
         return other
 
     def predict(self, xy):
@@ -100,16 +106,8 @@ class ProgressiveMesh:
         order = np.argsort(pos, kind="stable")
         return pos[order], self.values[:self.n][order]
 
-    def draw(self, extra_xy=None, extra_values=None):
-        """The coded image the points draw, int64 (height, width, channels).
-
-        ``extra_xy`` and ``extra_values`` are drawn too without being kept (the part of
-        a level received so far); raises ``ValueError`` if one repeats a point.
-        """
-        if extra_xy is not None and len(extra_xy):
-            other = self._copy(len(extra_xy))
-            other.add(extra_xy, extra_values)
-            return other.draw()
+    def draw(self):
+        """The coded image the points draw, int64 (height, width, channels)."""
         if self.line:
             return raster.rasterize_line(self.xy[:self.n], self.values[:self.n], self.width,
                                          self.height)

@@ -1,5 +1,4 @@
 """The version-4 layout: varints, header, stream, prefixes and bounded decoding."""
-import time
 import tracemalloc
 import warnings
 
@@ -8,6 +7,7 @@ import pytest
 
 import codec
 from codec import encoder, entropy, format as fmt
+from codec.mesh import ProgressiveMesh
 
 
 def gray_header(width=16, height=12, levels=(4, 3), **kw):
@@ -164,7 +164,7 @@ def test_a_header_alone_allocates_nothing_for_its_point_count():
         assert header.n_points > 60_000_000 and peak < 5_000_000
 
 
-def test_many_small_levels_cost_one_picture_per_feed():
+def test_many_small_levels_cost_one_picture_per_feed(monkeypatch):
     img = np.random.default_rng(5).integers(0, 255, (64, 64)).astype(np.uint8)
     res = encoder.Refiner(img[:, :, None].astype(np.float64), "SVS", 1)
     res.run(1000)
@@ -172,11 +172,16 @@ def test_many_small_levels_cost_one_picture_per_feed():
     values = img[points[:, 1], points[:, 0]][:, None].astype(np.int64)
     header = gray_header(64, 64, [4] + [4] + [1] * 250 + [len(points) - 258])
     data = encoder.write(points, values, header)
+    draws, draw = [], ProgressiveMesh.draw
+
+    def counted(mesh):
+        draws.append(mesh.n)
+        return draw(mesh)
+    monkeypatch.setattr(ProgressiveMesh, "draw", counted)
     dec = codec.Decoder()
-    start = time.perf_counter()
     picture = dec.feed(data)
     assert dec.complete and picture is not None
-    assert time.perf_counter() - start < 5
+    assert draws == [len(points)]  # 252 levels in one feed: one picture, of every point
     np.testing.assert_array_equal(picture, codec.decode(data))
 
 
