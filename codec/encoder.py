@@ -66,13 +66,14 @@ def write(points, values, header):
     start = 0
     for k, size in enumerate(header.levels):
         xy, vals = points[start:start + size], values[start:start + size]
+        index = header.grid_index(xy)
         if k == 0:  # the corners, in corner order: only their values are coded
             order = [corner_order.index(c) for c in fmt.corners(header.width, header.height)]
         else:  # ascending grid index, coded as gaps
-            order = np.argsort(header.grid_index(xy), kind="stable")
-        xy, vals = xy[order], vals[order]
+            order = np.argsort(index, kind="stable")
+        xy, vals, index = xy[order], vals[order], index[order]
         syntax = fmt.point_syntax(k, header.channels)
-        gaps = np.diff(header.grid_index(xy), prepend=-1) - 1
+        gaps = np.diff(index, prepend=-1) - 1
         residuals = fmt.zigzag(vals - mesh.predict(xy))
         point_tokens = np.empty((size, len(syntax)), np.int64)
         point_tokens[:, syntax == entropy.GAP_BANK] = gaps[:, None]
