@@ -2,7 +2,7 @@
 # The web decoder's tests: node --test on web/test/ (unit, conformance, hostile input)
 # and on web/browser/ (Chromium through playwright-core). Installs what is missing:
 # node and npm, Debian's chromium (apt-get), web/node_modules (npm ci: playwright-core,
-# typescript for the package's declarations). Needs the
+# typescript for the package's declarations, cesium for the terrain provider's tests). Needs the
 # project's .venv (tools/test.sh makes it): the tests compare with the Python decoder.
 set -euo pipefail
 web="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
@@ -18,7 +18,8 @@ apt_install() {
 }
 command -v node >/dev/null && command -v npm >/dev/null || apt_install nodejs npm
 [ -x "${CHROMIUM:-/usr/bin/chromium}" ] || apt_install chromium
-if [ ! -f "$web/node_modules/playwright-core/package.json" ] || [ ! -f "$web/node_modules/typescript/package.json" ]; then
+if [ ! -f "$web/node_modules/playwright-core/package.json" ] || [ ! -f "$web/node_modules/typescript/package.json" ] \
+    || [ ! -f "$web/node_modules/cesium/package.json" ]; then
     echo "installing web/node_modules (npm ci)" >&2
     (cd "$web" && npm ci --no-audit --no-fund --loglevel=error)
 fi

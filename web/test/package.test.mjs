@@ -14,7 +14,7 @@ import * as tri from '../tri.js';
 import * as display from '../display.js';
 
 const WEB = path.join(ROOT, 'web');
-const MODULES = ['tri', 'tri-img', 'display'];
+const MODULES = ['tri', 'tri-img', 'display', 'tri-terrain'];
 const TSC = path.join(WEB, 'node_modules', 'typescript', 'bin', 'tsc');
 
 /** Names a module's source exports (export class/function/const/let NAME). */
@@ -66,9 +66,10 @@ test('TypeScript type-checks a consumer of the packed package', () => {
   execFileSync('tar', ['-xzf', path.join(dir, info.filename), '-C', home, '--strip-components=1']);
   writeFileSync(path.join(dir, 'package.json'), '{"type": "module"}');
   writeFileSync(path.join(dir, 'use.ts'), `
-import { decode, decodeStream, TriDecoder, TriFormatError, readHeader, type Picture } from '${info.name}';
+import { decode, decodeMesh, decodeStream, TriDecoder, TriFormatError, readHeader, type Picture } from '${info.name}';
 import { toRGBA } from '${info.name}/display';
 import { TriImg } from '${info.name}/tri-img';
+import { TriTerrainProvider, quantizeTile } from '${info.name}/tri-terrain';
 export async function show(bytes: Uint8Array, body: ReadableStream<Uint8Array>): Promise<number> {
   const pic: Picture = decode(bytes, { maxPixels: 1 << 20 });
   const rgba: Uint8ClampedArray = toRGBA(pic, [0, 255]);
@@ -79,7 +80,9 @@ export async function show(bytes: Uint8Array, body: ReadableStream<Uint8Array>):
   const el = document.createElement('tri-img');
   const img: TriImg = el;
   img.addEventListener('tri-progress', (e) => console.log(e.detail.points));
-  return rgba.length + img.naturalWidth + (dec.header?.width ?? 0);
+  const terrain: TriTerrainProvider = await TriTerrainProvider.fromUrl('layer/', { requestVertexNormals: true });
+  const tile = quantizeTile(decodeMesh(bytes));
+  return rgba.length + img.naturalWidth + (dec.header?.width ?? 0) + tile.indices.length + terrain.getLevelMaximumGeometricError(0);
 }
 // @ts-expect-error: not a rule of the spec
 const bad: TriFormatError['rule'] = 'no-such-rule';
