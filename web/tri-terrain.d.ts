@@ -13,6 +13,7 @@ export interface QuantizedTile {
   quantizedVertices: Uint16Array;
   /** Three vertex indices a triangle, counter-clockwise seen from above. */
   indices: IndexArray;
+  /** The heights quantized 0 and 32767 stand for (they may span up to twice the tile's). */
   minimumHeight: number;
   maximumHeight: number;
   /** The vertices on each border: west and east south to north, south and north west to east. */
@@ -22,8 +23,10 @@ export interface QuantizedTile {
   northIndices: IndexArray;
 }
 
-/** The quantized-mesh form of one tile's mesh (one channel of heights in metres). */
-export function quantizeTile(mesh: Mesh): QuantizedTile;
+/** The quantized-mesh form of one tile's mesh (one channel of heights in metres), its
+ * heights on the lattice of the file's `step` and `offset` (`readHeader`): exact unless
+ * the tile spans over 32767 steps. */
+export function quantizeTile(mesh: Mesh, lattice: { step: number; offset: number }): QuantizedTile;
 
 /** layer.json's `available` as [level, startX, startY, endX, endY] with y counted from the
  * north (Cesium's tiling scheme), not from the south (TMS). */

@@ -7,7 +7,7 @@
 // layer's .terrain tile would have given: the same vertices and triangles, u/v/height
 // quantized to 0..32767. Cesium is not imported: the caller passes its namespace
 // (`options.Cesium`, or the page's global `Cesium`).
-import { decodeMesh } from './tri.js';
+import { decodeMesh, readHeader } from './tri.js';
 
 /** The largest quantized u, v and height (quantized-mesh's 15 bits). */
 export const QUANTIZED_MAX = 32767;
@@ -16,35 +16,51 @@ export const QUANTIZED_MAX = 32767;
  * estimate here makes both providers refine to the same tiles in the same view. */
 const ESTIMATE_WIDTH = 65;
 
+/** The height lattice of a tile whose heights are offset + step * c (c: the coded
+ * integers lo..hi): quantized height q stands for c = base + q * 2**k, k the least
+ * (negative: finer than the coded step) that fits hi in 15 bits. For k <= 0 every height
+ * is exact; base is a multiple of 2**k, so tiles of one lattice round a shared vertex
+ * alike. {base, unit: 2**k} in coded units. */
+function heightLattice(lo, hi) {
+  if (hi === lo) return { base: lo, unit: 1 };
+  for (let k = Math.ceil(Math.log2((hi - lo) / QUANTIZED_MAX)) - 1; ; k++) {
+    const unit = 2 ** k;
+    const base = k > 0 ? Math.floor(lo / unit) * unit : lo;
+    if (Math.round((hi - base) / unit) <= QUANTIZED_MAX) return { base, unit };
+  }
+}
+
 /**
- * The quantized-mesh form of a decoded tile mesh (tri.js `decodeMesh`): vertex i at grid
- * column x, row y (row 0 north) becomes u = x * 32767 / (width - 1) and v = (height - 1 -
- * y) * 32767 / (height - 1), rounded; its height h becomes (h - min) * 32767 / (max -
- * min), rounded (0 for a flat tile). Triangles come out counter-clockwise seen from above
- * (u east, v north), as Cesium draws front faces. Edge lists (west, east sorted south to
- * north; south, north west to east) are the vertices on each border, where Cesium hangs
- * its skirts.
+ * The quantized-mesh form of a decoded tile mesh (tri.js `decodeMesh`; `step`, `offset`
+ * of its header): vertex i at grid column x, row y (row 0 north) becomes u = x * 32767 /
+ * (width - 1) and v = (height - 1 - y) * 32767 / (height - 1), rounded; its height on the
+ * lattice of `heightLattice` (exact unless the tile spans over 32767 coded steps), between
+ * minimumHeight and maximumHeight (which may span up to twice the tile's heights).
+ * Triangles come out counter-clockwise seen from above (u east, v north), as Cesium draws
+ * front faces. Edge lists (west, east sorted south to north; south, north west to east)
+ * are the vertices on each border, where Cesium hangs its skirts.
  */
-export function quantizeTile(mesh) {
-  const { width, height, points, values, triangles } = mesh;
+export function quantizeTile(mesh, { step, offset }) {
+  const { width, height, points, values, coded, triangles } = mesh;
   if (mesh.channels !== 1) throw new Error(`a terrain tile has one channel of heights, not ${mesh.channels}`);
   if (width < 2 || height < 2) throw new Error(`a ${width}x${height} terrain tile has no triangles`);
   const count = points.length / 2;
-  let minimumHeight = Infinity;
-  let maximumHeight = -Infinity;
+  let lo = Infinity;
+  let hi = -Infinity;
   for (let i = 0; i < count; i++) {
-    const h = values[i];
-    if (!Number.isFinite(h)) throw new Error(`terrain tile vertex ${i} has height ${h}`);
-    if (h < minimumHeight) minimumHeight = h;
-    if (h > maximumHeight) maximumHeight = h;
+    if (!Number.isFinite(values[i])) throw new Error(`terrain tile vertex ${i} has height ${values[i]}`);
+    if (coded[i] < lo) lo = coded[i];
+    if (coded[i] > hi) hi = coded[i];
   }
-  const range = maximumHeight - minimumHeight;
+  const { base, unit } = heightLattice(lo, hi);
   const quantizedVertices = new Uint16Array(3 * count);
   for (let i = 0; i < count; i++) {
     quantizedVertices[i] = Math.round((points[2 * i] * QUANTIZED_MAX) / (width - 1));
     quantizedVertices[count + i] = Math.round(((height - 1 - points[2 * i + 1]) * QUANTIZED_MAX) / (height - 1));
-    quantizedVertices[2 * count + i] = range > 0 ? Math.round(((values[i] - minimumHeight) * QUANTIZED_MAX) / range) : 0;
+    quantizedVertices[2 * count + i] = Math.round((coded[i] - base) / unit);
   }
+  const minimumHeight = offset + step * base;
+  const maximumHeight = minimumHeight + step * unit * QUANTIZED_MAX;
   const IndexArray = count >= 65536 ? Uint32Array : Uint16Array;  // Cesium's IndexDatatype rule
   const indices = new IndexArray(triangles.length);
   // tri.js turns its triangles counter-clockwise in image coordinates (y down): flipping
@@ -218,7 +234,7 @@ export class TriTerrainProvider {
   /** A Cesium.QuantizedMeshTerrainData of the .tri bytes of tile (x, y, level). */
   terrainData(bytes, x, y, level) {
     const C = this._Cesium;
-    const tile = quantizeTile(decodeMesh(bytes, { strict: true }));
+    const tile = quantizeTile(decodeMesh(bytes, { strict: true }), readHeader(bytes));
     const ellipsoid = this._tilingScheme.ellipsoid;
     const rectangle = this._tilingScheme.tileXYToRectangle(x, y, level);
     const count = tile.quantizedVertices.length / 3;

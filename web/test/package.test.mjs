@@ -81,7 +81,7 @@ export async function show(bytes: Uint8Array, body: ReadableStream<Uint8Array>):
   const img: TriImg = el;
   img.addEventListener('tri-progress', (e) => console.log(e.detail.points));
   const terrain: TriTerrainProvider = await TriTerrainProvider.fromUrl('layer/', { requestVertexNormals: true });
-  const tile = quantizeTile(decodeMesh(bytes));
+  const tile = quantizeTile(decodeMesh(bytes), readHeader(bytes));
   return rgba.length + img.naturalWidth + (dec.header?.width ?? 0) + tile.indices.length + terrain.getLevelMaximumGeometricError(0);
 }
 // @ts-expect-error: not a rule of the spec

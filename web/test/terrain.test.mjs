@@ -11,7 +11,7 @@ import os from 'node:os';
 import path from 'node:path';
 import { ROOT } from '../testing/python.mjs';
 import { startServer } from '../serve.mjs';
-import { decodeMesh } from '../tri.js';
+import { decodeMesh, readHeader } from '../tri.js';
 import { QUANTIZED_MAX, TriTerrainProvider, availableRanges, quantizeTile, tileUrl } from '../tri-terrain.js';
 
 const Cesium = createRequire(path.join(ROOT, 'web', 'package.json'))('cesium');
@@ -26,18 +26,26 @@ function area(tile, k) {
   return (u(b) - u(a)) * (v(c) - v(a)) - (v(b) - v(a)) * (u(c) - u(a));
 }
 
-test('a 3x3 tile: u, v from the grid (row 0 north), heights over min..max, counter-clockwise triangles', () => {
+/** The height of vertex i that Cesium dequantizes. */
+function heightOf(tile, i) {
+  const n = tile.quantizedVertices.length / 3;
+  return tile.minimumHeight + ((tile.maximumHeight - tile.minimumHeight) * tile.quantizedVertices[2 * n + i]) / QUANTIZED_MAX;
+}
+
+test('a 3x3 tile: u, v from the grid (row 0 north), heights exact on the file\'s lattice, counter-clockwise triangles', () => {
   // two triangles of the north-west cell, as tri.js orients them (counter-clockwise, y down)
   const mesh = {
     width: 3, height: 3, channels: 1,
     points: Int32Array.from([0, 0, 2, 0, 0, 2, 1, 1]),
-    values: Float32Array.from([100, 300, 200, 250]),
+    values: Float32Array.from([100, 300, 200, 250]), coded: Int32Array.from([0, 4, 2, 3]),
     triangles: Uint32Array.from([0, 3, 2, 0, 1, 3]),
   };
-  const tile = quantizeTile(mesh);
-  assert.deepEqual([...tile.quantizedVertices], [0, 32767, 0, 16384, 32767, 32767, 0, 16384, 0, 32767, 16384, 24575]);
+  const tile = quantizeTile(mesh, { step: 50, offset: 100 });
+  // 4 coded steps of 50 m: a quantized step of 50 / 2**12 m
+  assert.deepEqual([...tile.quantizedVertices], [0, 32767, 0, 16384, 32767, 32767, 0, 16384, 0, 16384, 8192, 12288]);
   assert.equal(tile.minimumHeight, 100);
-  assert.equal(tile.maximumHeight, 300);
+  assert.equal(tile.maximumHeight, 100 + (50 / 4096) * 32767);
+  assert.deepEqual([0, 1, 2, 3].map((i) => heightOf(tile, i)), [100, 300, 200, 250]);
   assert.ok(tile.indices instanceof Uint16Array);
   assert.ok(area(tile, 0) > 0 && area(tile, 1) > 0);
   assert.deepEqual([...tile.westIndices], [2, 0]);  // south to north
@@ -46,28 +54,39 @@ test('a 3x3 tile: u, v from the grid (row 0 north), heights over min..max, count
   assert.deepEqual([...tile.northIndices], [0, 1]);  // west to east
 });
 
-test('a flat tile quantizes every height to 0; bad tiles are refused with a message', () => {
-  const flat = { width: 2, height: 2, channels: 1, points: Int32Array.from([0, 0, 1, 0, 0, 1, 1, 1]),
-    values: Float32Array.from([7, 7, 7, 7]), triangles: Uint32Array.from([0, 3, 2, 0, 1, 3]) };
-  const tile = quantizeTile(flat);
-  assert.deepEqual([...tile.quantizedVertices.subarray(8)], [0, 0, 0, 0]);
-  assert.equal(tile.minimumHeight, 7);
-  assert.throws(() => quantizeTile({ ...flat, channels: 3 }), /one channel of heights, not 3/);
-  assert.throws(() => quantizeTile({ ...flat, values: Float32Array.from([7, NaN, 7, 7]) }), /vertex 1 has height NaN/);
-  assert.throws(() => quantizeTile({ ...flat, width: 1 }), /1x2 terrain tile has no triangles/);
+const square = (coded) => ({ width: 2, height: 2, channels: 1, points: Int32Array.from([0, 0, 1, 0, 0, 1, 1, 1]),
+  values: Float32Array.from(coded), coded: Int32Array.from(coded), triangles: Uint32Array.from([0, 3, 2, 0, 1, 3]) });
+
+test('over 32767 coded steps a tile rounds to a coarser lattice, aligned so that neighbours agree on shared vertices', () => {
+  const a = quantizeTile(square([5, 100005, 50003, 7]), { step: 1, offset: 0 });
+  const b = quantizeTile(square([10, 100010, 50003, 90000]), { step: 1, offset: 0 });
+  assert.equal(a.maximumHeight - a.minimumHeight, 4 * 32767);  // 4 coded steps a quantized step
+  assert.equal(heightOf(a, 2), 50004);
+  assert.equal(heightOf(b, 2), 50004);
+  assert.equal(heightOf(a, 3), 8);
+  for (let i = 0; i < 4; i++) assert.ok(Math.abs(heightOf(a, i) - [5, 100005, 50003, 7][i]) <= 2);
 });
 
-test('a decoded DEM tile: every vertex within half a step of its height, triangles counter-clockwise, edges complete', () => {
+test('a flat tile quantizes every height to 0; bad tiles are refused with a message', () => {
+  const flat = square([7, 7, 7, 7]);
+  const tile = quantizeTile(flat, { step: 1, offset: 0 });
+  assert.deepEqual([...tile.quantizedVertices.subarray(8)], [0, 0, 0, 0]);
+  assert.equal(tile.minimumHeight, 7);
+  const lattice = { step: 1, offset: 0 };
+  assert.throws(() => quantizeTile({ ...flat, channels: 3 }, lattice), /one channel of heights, not 3/);
+  assert.throws(() => quantizeTile({ ...flat, values: Float32Array.from([7, NaN, 7, 7]) }, lattice), /vertex 1 has height NaN/);
+  assert.throws(() => quantizeTile({ ...flat, width: 1 }, lattice), /1x2 terrain tile has no triangles/);
+});
+
+test('a decoded DEM tile: every height exact (to float32), triangles counter-clockwise, edges complete', () => {
   const mesh = decodeMesh(DEM);
-  const tile = quantizeTile(mesh);
+  const tile = quantizeTile(mesh, readHeader(DEM));
   const n = mesh.points.length / 2;
-  const step = (tile.maximumHeight - tile.minimumHeight) / QUANTIZED_MAX;
   for (let i = 0; i < n; i++) {
     const [x, y] = [mesh.points[2 * i], mesh.points[2 * i + 1]];
     assert.ok(Math.abs(tile.quantizedVertices[i] - (x * QUANTIZED_MAX) / 47) <= 0.5);
     assert.ok(Math.abs(tile.quantizedVertices[n + i] - ((47 - y) * QUANTIZED_MAX) / 47) <= 0.5);
-    const h = tile.minimumHeight + tile.quantizedVertices[2 * n + i] * step;
-    assert.ok(Math.abs(h - mesh.values[i]) <= step / 2 + 1e-9 * Math.abs(h), `vertex ${i}`);
+    assert.equal(Math.fround(heightOf(tile, i)), mesh.values[i], `vertex ${i}`);
   }
   for (let k = 0; k < tile.indices.length / 3; k++) assert.ok(area(tile, k) > 0, `triangle ${k}`);
   const border = (pred) => [...Array(n).keys()].filter((i) => pred(mesh.points[2 * i], mesh.points[2 * i + 1])).sort((a, b) => a - b);
@@ -145,15 +164,12 @@ test('the provider with Cesium: layer.json, availability, child masks, the tiles
   assert.deepEqual(requests, ['/0/1/0.tri 200', '/2/4/3.tri 200']);
 });
 
-test('heights Cesium interpolates at the vertices are the decoded heights (within half a quantization step)', async () => {
+test('heights Cesium interpolates at the vertices are the decoded heights', async () => {
   const provider = await TriTerrainProvider.fromUrl(server.url, { Cesium, requestVertexNormals: true });
   assert.equal(provider.hasVertexNormals, true);
   const data = await provider.requestTileGeometry(4, 0, 2);
   const mesh = decodeMesh(DEM);
   const rect = provider.tilingScheme.tileXYToRectangle(4, 0, 2);
-  let lo = Infinity, hi = -Infinity;
-  for (const h of mesh.values) { lo = Math.min(lo, h); hi = Math.max(hi, h); }
-  const step = (hi - lo) / QUANTIZED_MAX;
   let worst = 0;
   for (let i = 0; i < mesh.points.length / 2; i++) {
     // at the vertex's quantized u, v: where Cesium put it
@@ -162,7 +178,7 @@ test('heights Cesium interpolates at the vertices are the decoded heights (withi
     const h = data.interpolateHeight(rect, rect.west + u * rect.width, rect.south + v * rect.height);
     worst = Math.max(worst, Math.abs(h - mesh.values[i]));
   }
-  assert.ok(worst <= step / 2 + 1e-6, `${worst} m > half a step ${step / 2} m`);
+  assert.ok(worst <= 1e-4, `${worst} m`);  // float32 heights near 1000 m: 6e-5 m apart
   assert.equal(data._encodedNormals.length, 2 * mesh.points.length / 2);
 });
 
