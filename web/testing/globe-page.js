@@ -19,10 +19,13 @@ function webgl() {
 }
 
 /** Show the layer at `url` through provider `kind`, looking at `bounds` (degrees: west,
- * south, east, north) from above, lit from the north-west; resolves once every tile
- * in view has loaded (or after `timeout` ms) to {tilesLoaded, ms}. */
-async function show(url, kind, bounds, { timeout = 30000, pitch = -50 } = {}) {
+ * south, east, north) from `pitch` degrees (-90: straight down), lit from the north-west;
+ * resolves once every tile in view has loaded (or after `timeout` ms) to {tilesLoaded,
+ * ms, errors (the provider's errorEvent messages)}. */
+async function show(url, kind, bounds, { timeout = 30000, pitch = -50, exaggeration = 1, contours = 50 } = {}) {
   const terrainProvider = await provider(kind, url);
+  const errors = [];
+  terrainProvider.errorEvent.addEventListener((e) => errors.push(e.message));
   if (widget) widget.destroy();
   widget = new Cesium.CesiumWidget('globe', {
     terrainProvider, baseLayer: false, skyBox: false, skyAtmosphere: false,
@@ -32,7 +35,13 @@ async function show(url, kind, bounds, { timeout = 30000, pitch = -50 } = {}) {
   const { scene } = widget;
   scene.globe.baseColor = Cesium.Color.fromCssColorString('#c9c2a6');
   scene.globe.enableLighting = true;
+  scene.globe.lightingFadeOutDistance = 0;  // shade the relief at any distance
+  scene.globe.lightingFadeInDistance = 1;
   scene.globe.showGroundAtmosphere = false;
+  scene.globe.material = Cesium.Material.fromType('ElevationContour', {
+    color: Cesium.Color.fromCssColorString('#5b4a32').withAlpha(0.6), spacing: contours, width: 1,
+  });
+  scene.verticalExaggeration = exaggeration;
   const [west, south, east, north] = bounds;
   const target = Cesium.Cartesian3.fromDegrees((west + east) / 2, (south + north) / 2);
   const radius = Cesium.Cartesian3.distance(Cesium.Cartesian3.fromDegrees(west, south), Cesium.Cartesian3.fromDegrees(east, north));
@@ -55,7 +64,27 @@ async function show(url, kind, bounds, { timeout = 30000, pitch = -50 } = {}) {
     check();
   });
   widget.render();
-  return { tilesLoaded, ms: Math.round(performance.now() - start) };
+  return { tilesLoaded, ms: Math.round(performance.now() - start), errors };
+}
+
+/** Mean and standard deviation of the drawn globe's luma (0..255): a globe drawn flat
+ * in one colour has no spread. */
+function pixels() {
+  const canvas = widget.scene.canvas;
+  const copy = new OffscreenCanvas(canvas.width, canvas.height);
+  const g = copy.getContext('2d');
+  g.drawImage(canvas, 0, 0);
+  const { data } = g.getImageData(0, 0, canvas.width, canvas.height);
+  let sum = 0;
+  let squares = 0;
+  const n = data.length / 4;
+  for (let i = 0; i < data.length; i += 4) {
+    const y = 0.299 * data[i] + 0.587 * data[i + 1] + 0.114 * data[i + 2];
+    sum += y;
+    squares += y * y;
+  }
+  const mean = sum / n;
+  return { mean, std: Math.sqrt(Math.max(0, squares / n - mean * mean)) };
 }
 
 /** Heights (metres) that sampleTerrainMostDetailed gives at [lon, lat] degrees. */
@@ -66,5 +95,5 @@ async function sample(url, kind, lonLats) {
   return positions.map((p) => p.height);
 }
 
-window.globe = { webgl, show, sample };
+window.globe = { webgl, show, sample, pixels };
 window.ready = true;

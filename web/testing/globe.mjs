@@ -1,12 +1,22 @@
 // A terrain layer served beside testing/globe.html (the repository at /, the layer at
 // /layer/), and Debian's chromium with WebGL through SwiftShader (software: no GPU
 // needed), for the terrain test and the screenshot script.
+import { execFileSync } from 'node:child_process';
 import { existsSync } from 'node:fs';
+import path from 'node:path';
 import { chromium } from 'playwright-core';
 import { startServer } from '../serve.mjs';
-import { ROOT } from './python.mjs';
+import { PYTHON, ROOT } from './python.mjs';
 
 export const CHROMIUM = process.env.CHROMIUM || '/usr/bin/chromium';
+
+/** Write testing/terrain_layer.py's synthetic DEM layer into `dir` (which must not exist
+ * or be empty); its JSON answer: bounds, maxZoom, maxError, slope, samples. */
+export function writeLayer(dir, args = []) {
+  if (!existsSync(PYTHON)) throw new Error(`${PYTHON} is missing: run tools/test.sh once to create the venv`);
+  const script = path.join(ROOT, 'web', 'testing', 'terrain_layer.py');
+  return JSON.parse(execFileSync(PYTHON, [script, dir, ...args], { encoding: 'utf8', maxBuffer: 1 << 26 }));
+}
 
 /** {page, server, requests, close}: `requests` lists every URL path the server was asked
  * for (with its status), in order. */
