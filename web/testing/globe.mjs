@@ -5,10 +5,9 @@ import { execFileSync } from 'node:child_process';
 import { existsSync } from 'node:fs';
 import path from 'node:path';
 import { chromium } from 'playwright-core';
+import { CHROMIUM } from '../browser/chromium.mjs';
 import { startServer } from '../serve.mjs';
 import { PYTHON, ROOT } from './python.mjs';
-
-export const CHROMIUM = process.env.CHROMIUM || '/usr/bin/chromium';
 
 /** Write testing/terrain_layer.py's synthetic DEM layer into `dir` (which must not exist
  * or be empty); its JSON answer: bounds, maxZoom, maxError, slope, samples. */
