@@ -1,5 +1,6 @@
 """Tile sets (codec.tiles): crack-free shared borders, targets over the whole, window
-reads, sources read by windows, Dask runs equal to the serial one, terrain tiles."""
+reads, sources read by windows, Dask runs equal to the serial one (terrain layers:
+tests/test_terrain.py)."""
 import hashlib
 import io
 import json
@@ -333,18 +334,6 @@ def test_a_geotiff_source_gives_its_georeferencing_to_the_tile_set(tmp_path, dem
     assert len(placed) - len(plain) == 1 + len(metadata.georef_chunk(ts.georef)[1])
 
 
-def test_terrain_tiles_take_the_tile_sets_own_longitude_latitude(tmp_path, dem):
-    from codec.tiles.terrain import write_terrain
-    lonlat = metadata.Georef((0.001, 0, 9.9995, 0, -0.001, 47.0005), epsg=4326,
-                             model=metadata.MODEL_GEOGRAPHIC)
-    ts = _open(_encode(dem[:33, :33], tile=32, max_error=1.0, georef=lonlat))
-    assert write_terrain(ts, tmp_path) == 1
-    layer = json.loads((tmp_path / "layer.json").read_text())
-    assert layer["bounds"] == pytest.approx([10.0, 46.968, 10.032, 47.0])
-    with pytest.raises(ValueError, match="longitude/latitude"):
-        write_terrain(_open(_encode(dem[:33, :33], tile=32, max_error=1.0)), tmp_path)
-
-
 def test_a_malformed_georef_is_ignored_and_the_samples_read(dem):
     lay = tl.Layout(20, 20, 32, 1, np.dtype(np.float32), 1)
     good = _encode(dem[:20, :20], tile=32, max_error=1.0)
@@ -387,44 +376,3 @@ def test_must_reject_files():
             with tiles.TileSet(os.path.join(DATA, "invalid", name), verify=True) as ts:
                 ts.verify()
         assert err.value.rule == rule, name
-
-
-# ---- terrain tiles ---------------------------------------------------------------------
-
-def test_quantized_mesh_tile_set_has_matching_edges(tmp_path, dem, dem_set):
-    reader = pytest.importorskip("quantized_mesh_tile.terrain")
-    from codec.tiles.terrain import write_terrain
-    step, west, north = 0.001, 10.0, 47.0
-    transform = (step, 0, west - step / 2, 0, -step, north + step / 2)
-    ts = _open(dem_set)
-    assert write_terrain(ts, tmp_path, transform) == 12 + 4 + 1
-    layer = json.loads((tmp_path / "layer.json").read_text())
-    assert layer["maxzoom"] == 2 and layer["available"][2] == [
-        {"startX": 0, "startY": 0, "endX": 3, "endY": 2}]
-    rows, cols = ts.layout.grid(0)
-
-    def read(r, c):  # zoom 2 is level 0; y counts from the south
-        (y0, y1), (x0, x1) = rows[r], cols[c]
-        tile = reader.TerrainTile(west=west + x0 * step, east=west + x1 * step,
-                                  north=north - y0 * step, south=north - y1 * step)
-        tile.fromBytesIO(io.BytesIO(
-            (tmp_path / "2" / str(c) / f"{len(rows) - 1 - r}.terrain").read_bytes()))
-        coords = np.array(tile.getVerticesCoordinates())
-        return tile, coords
-
-    span = float(dem.max() - dem.min())
-    for r in range(len(rows)):
-        for c in range(len(cols) - 1):
-            left, a = read(r, c)
-            right, b = read(r, c + 1)
-            east = a[np.array(left.eastI)]
-            westside = b[np.array(right.westI)]
-            east, westside = east[np.argsort(east[:, 1])], westside[np.argsort(westside[:, 1])]
-            assert len(east) == len(westside) >= 2
-            np.testing.assert_allclose(east[:, :2], westside[:, :2], atol=step / 100)
-            np.testing.assert_allclose(east[:, 2], westside[:, 2], atol=span / 32767 + 1e-3)
-            # heights are the decoded samples on the shared column
-            col = cols[c][1]
-            pix = np.rint((north - east[:, 1]) / step).astype(int)
-            np.testing.assert_allclose(east[:, 2], ts.read(level=0)[pix, col],
-                                       atol=span / 32767 + 1e-3)

@@ -16,8 +16,7 @@ unless ``z_scale`` is given (the height is then their luma).
 
 OBJ, PLY and STL are written here (PLY in binary with float64 coordinates, STL in binary:
 float32, so large georeferenced coordinates lose precision there); GLB through trimesh;
-quantized-mesh through quantized-mesh-encoder (`codec.export.terrain`). trimesh and
-quantized-mesh-encoder are the ``mesh`` extra.
+quantized-mesh by `codec.export.terrain`. trimesh is the ``mesh`` extra.
 """
 from .formats import FORMATS, write_mesh
 from .geometry import Mesh, build_mesh

@@ -1,80 +1,288 @@
-"""A tile set as a Cesium quantized-mesh tile set: ``z/x/y.terrain`` and ``layer.json``.
+"""A DEM as a terrain layer that CesiumJS streams (`format_spec/terrain-layer.md`).
 
-Each tile's mesh goes out as it is (`codec.export.terrain`), so neighbouring tiles list
-the same vertices on their shared edge, at the same longitude, latitude and height: no
-crack to hide, skirts or not. Zoom ``z`` is pyramid level ``levels - 1 - z`` (zoom 0 is
-the coarsest level), ``x`` the tile column and ``y`` the tile row counted from the south
-(the TMS scheme of quantized-mesh). The tiles follow the raster's own quadtree: they line
-up with Cesium's global geographic grid when the raster does (a raster spanning one tile
-of that grid, with ``T * 2**k + 1`` samples a side).
+::
+
+    from codec.tiles import terrain
+    terrain.write_terrain("dem.tif", "layer/", max_error=0.5, normals=True)
+    # then CesiumTerrainProvider.fromUrl("layer/") (tiles served with Content-Encoding: gzip)
+
+The layer follows Cesium's geographic tiling scheme (`codec.tiles.geographic`): level ``z``
+holds the tiles that meet the DEM's footprint, each a grid of ``(T + 1) x (T + 1)`` heights
+(`TerrainGrid.heights`, `codec.tiles.surface`) encoded as a crack-free tile
+(`codec.tiles.encode.encode_tile`: each border refined from its own samples, so two tiles
+that share it hold the same vertices there), written twice: ``z/x/y.tri`` and, the same
+mesh, ``z/x/y.terrain`` (quantized-mesh, gzip). The finest level ``Z`` is held to
+``max_error`` and level ``z`` to ``max_error * coarsen ** (Z - z)``. A tile is one task, a
+plain function of its inputs: the serial loop and a Dask cluster give the same bytes.
 """
+import gzip
 import json
+import math
 import os
+import shutil
+import tempfile
+from dataclasses import dataclass
 
 import numpy as np
 
-from ..export.geometry import Mesh
-from ..export.terrain import quantized_mesh_bytes
-from ..metadata import MODEL_GEOGRAPHIC, Georef
-from .layout import level_indices
+from .. import decoder
+from ..options import TileOptions
+from ..export.terrain import QUANTIZED, tile_bytes
+from . import geographic, surface
+from .encode import Targets, encode_tile, make_targets
+from .layout import MAX_TILE
+from .surface import DEFAULT_TILE
+
+MAX_ZOOM = 24  # about 2 cm between samples of 64-step tiles
+MAX_TILES = 1 << 20
 
 
-def tile_mesh(tileset, level, row, col, georef):
-    """The `codec.export.Mesh` of one tile, in the raster's coordinates."""
-    lay = tileset.layout
-    if lay.channels != 1:
-        raise ValueError("terrain tiles need one channel of heights")
-    points, values, triangles = tileset.tile_mesh(level, row, col)
-    # level samples -> raster pixels
-    pixels = np.stack([level_indices(lay.width, level, 0, lay.shape(level)[1])[points[:, 0]],
-                       level_indices(lay.height, level, 0, lay.shape(level)[0])[points[:, 1]]],
-                      axis=1)
-    xy = georef.pixel_centres(pixels)
-    a, b, _, d, e, _ = georef.transform
+class TerrainGrid:
+    """A DEM on the grids of Cesium's geographic tiles: which tiles each level has and the
+    heights of each (the same heights whatever encodes them).
+
+    Parameters
+    ----------
+    dem : path or array
+        A ``.tif``/``.tiff`` (its own georeferencing and nodata), a ``.npy`` or an array
+        (give ``georef``): one height a sample, metres; NaN marks voids.
+    georef : codec.metadata.Georef, optional
+        Where the DEM is; another CRS than EPSG:4326 is reprojected (rasterio).
+    tile : int
+        Tile step ``T``: tiles are ``T + 1`` heights a side, sharing their edges.
+    max_zoom : int, optional
+        The finest level ``Z``; by default the first whose spacing is at most the DEM's.
+    """
+
+    def __init__(self, dem, *, georef=None, tile=DEFAULT_TILE, max_zoom=None):
+        if isinstance(tile, bool) or not isinstance(tile, (int, np.integer)) or \
+                not 1 <= tile <= MAX_TILE:
+            raise ValueError(f"tile must be an integer 1 .. {MAX_TILE}, got {tile!r}")
+        if max_zoom is not None and (isinstance(max_zoom, bool) or not isinstance(
+                max_zoom, (int, np.integer)) or not 0 <= max_zoom <= MAX_ZOOM):
+            raise ValueError(f"max_zoom must be an integer 0 .. {MAX_ZOOM}, got {max_zoom!r}")
+        self.tile = int(tile)
+        heights, self.footprint = surface.load(dem, georef)
+        self._pyramid = [heights]
+        fp = self.footprint
+        self.max_zoom = min(MAX_ZOOM, geographic.zoom_for(min(fp.dx, fp.dy), self.tile)) \
+            if max_zoom is None else int(max_zoom)
+        self.height_range = (min(float(heights.min()), 0.0), max(float(heights.max()), 0.0))
+        count = sum(len(self.tiles(z)) for z in range(self.max_zoom + 1))
+        if count > MAX_TILES:
+            raise ValueError(f"{count} tiles down to level {self.max_zoom}: more than "
+                             f"{MAX_TILES}; give a smaller max_zoom or a larger tile")
+
+    @property
+    def bounds(self):
+        """``(west, south, east, north)`` degrees: the DEM's footprint."""
+        return self.footprint.bounds
+
+    def block(self, z):
+        """``(start_x, start_y, end_x, end_y)`` of level ``z``'s tiles (TMS y)."""
+        return geographic.tile_block(self.bounds, z)
+
+    def tiles(self, z):
+        """``[(x, y), ...]``: level ``z``'s tiles, in the order they are written."""
+        x0, y0, x1, y1 = self.block(z)
+        return [(x, y) for y in range(y0, y1 + 1) for x in range(x0, x1 + 1)]
+
+    def rectangle(self, z, x, y):
+        return geographic.rectangle(z, x, y)
+
+    def _level(self, p):
+        while len(self._pyramid) <= p:
+            self._pyramid.append(surface.halve(self._pyramid[-1]))
+        return self._pyramid[p]
+
+    def patch(self, z, x, y, margin=0):
+        """``(window, row0, col0, p)``: the pixels of pyramid level ``p`` that tile
+        ``(x, y)``'s heights (and ``margin`` more grid points a side) are drawn from."""
+        p = surface.pyramid_level(self.footprint, z, self.tile)
+        pixels = self._level(p)
+        fx, fy = self.footprint.pixel_positions(
+            geographic.grid_columns(z, x, self.tile, margin),
+            geographic.grid_rows(z, y, self.tile, margin), p)
+        col0, row0 = int(fx.min()), int(fy.min())
+        col1 = min(int(fx.max()) + 1, pixels.shape[1] - 1)
+        row1 = min(int(fy.max()) + 1, pixels.shape[0] - 1)
+        return np.array(pixels[row0:row1 + 1, col0:col1 + 1]), row0, col0, p
+
+    def heights(self, z, x, y, margin=0):
+        """float32 ``(T + 1 + 2 margin)`` square: tile ``(x, y)``'s heights, row 0 north
+        (column ``i`` at ``west + i * (east - west) / T``), ``margin`` more a side."""
+        return _heights(self.footprint, self.patch(z, x, y, margin), z, x, y, self.tile,
+                        margin)
+
+
+def _heights(footprint, patch, z, x, y, tile, margin):
+    window, row0, col0, p = patch
+    return footprint.sample(window, row0, col0, p,
+                            geographic.grid_columns(z, x, tile, margin),
+                            geographic.grid_rows(z, y, tile, margin))
+
+
+def level_max_error(max_error, z, max_zoom, coarsen=2.0):
+    """The geometric error level ``z`` is held to: ``max_error * coarsen ** (Z - z)``."""
+    return max_error * coarsen ** (max_zoom - z)
+
+
+@dataclass(frozen=True)
+class LevelCode:
+    """How a level's tiles are coded: the .tri targets (shared by the level, so that
+    shared edges refine alike) and ``lattice``, the .terrain heights' step in .tri steps:
+    1 when a tile's heights span at most 32767 steps, which quantized-mesh then holds
+    exactly (the .tri target is then the level's bound), else the .tri target is
+    tightened so that rounding to the coarser lattice stays within the bound."""
+    targets: Targets
+    lattice: int
+
+
+def level_code(bound, height_range):
+    lo, hi = height_range
+    error, lattice = bound, 1
+    for _ in range(64):  # the lattice grows as the target tightens: a few rounds settle it
+        lattice = max(1, math.ceil(((hi - lo) / error + 2) / QUANTIZED))
+        tighter = bound if lattice == 1 else bound / (1 + lattice / 2)
+        if tighter == error:
+            break
+        error = tighter
+    targets = make_targets(np.float32, 1, [height_range], TileOptions(max_error=error))
+    return LevelCode(targets, lattice)
+
+
+def encode_terrain_tile(footprint, patch, z, x, y, tile, code, normals):
+    """``(tri bytes, gzip-compressed quantized-mesh bytes)`` of one tile."""
+    grid = _heights(footprint, patch, z, x, y, tile, 1 if normals else 0)
+    core = grid[1:-1, 1:-1] if normals else grid
+    tri = encode_tile(core, code.targets, tile * tile)
+    points, values, triangles = decoder.decode_mesh(tri, strict=True)
+    q = code.targets.quantizer
+    steps = np.rint((values[:, 0].astype(np.float64) - q.offset) / q.step).astype(np.int64)
+    lattice = np.floor(steps / code.lattice + 0.5).astype(np.int64)
+    low = int(lattice.min())
+    spread = QUANTIZED // max(int(lattice.max()) - low, 1)
+    unit = q.step * code.lattice
+    bottom = q.offset + low * unit
+    height_range = (bottom, bottom + QUANTIZED / spread * unit)
+    px, py = points[:, 0].astype(np.int64), points[:, 1].astype(np.int64)
+    u = (2 * px * QUANTIZED + tile) // (2 * tile)  # i * 32767 / T rounded half up
+    v = (2 * (tile - py) * QUANTIZED + tile) // (2 * tile)
     faces = triangles.astype(np.int64)
-    if a * e - b * d < 0:  # the map mirrors: keep the triangles counter-clockwise
-        faces = faces[:, [0, 2, 1]]
-    vertices = np.column_stack([xy, values[:, 0].astype(np.float64)])
-    return Mesh(vertices, faces, None, pixels, lay.width, lay.height, georef)
+    a, b, c = (points[faces[:, k]].astype(np.int64) for k in range(3))
+    clockwise = (b[:, 0] - a[:, 0]) * (a[:, 1] - c[:, 1]) - \
+        (a[:, 1] - b[:, 1]) * (c[:, 0] - a[:, 0]) < 0  # seen with north up
+    faces[clockwise] = faces[clockwise][:, [0, 2, 1]]
+    vertex_normals = None
+    if normals:
+        vertex_normals = surface.grid_normals(
+            grid, px, py, geographic.grid_columns(z, x, tile)[px],
+            geographic.grid_rows(z, y, tile)[py], geographic.spacing(z, tile))
+    mesh = tile_bytes(geographic.rectangle(z, x, y), u, v, (lattice - low) * spread,
+                      height_range, faces, vertex_normals)
+    return tri, gzip.compress(mesh, compresslevel=9, mtime=0)
 
 
-def write_terrain(tileset, out_dir, transform=None):
-    """Write every tile of ``tileset`` (a `codec.tiles.TileSet`) to ``out_dir/z/x/y.terrain``
-    and a ``layer.json``; ``transform`` is the raster's affine to longitude/latitude
-    degrees (6 numbers or a `codec.metadata.Georef`), by default the tile set's own
-    georeferencing. Returns the number of tiles."""
-    if transform is None:
-        transform = tileset.georef
-        if transform is None or transform.model != MODEL_GEOGRAPHIC:
-            raise ValueError("terrain tiles need the raster's longitude/latitude transform: "
-                             "the tile set has none (give transform=)")
-    georef = transform if isinstance(transform, Georef) else Georef(
-        tuple(transform), epsg=4326, model=MODEL_GEOGRAPHIC)
-    lay = tileset.layout
+def write_terrain(dem, out_dir, *, max_error, tile=DEFAULT_TILE, max_zoom=None,
+                  normals=False, coarsen=2.0, georef=None, scheduler=None, progress=None):
+    """Write a terrain layer: ``out_dir/layer.json``, ``z/x/y.terrain`` and ``z/x/y.tri``.
+
+    Parameters
+    ----------
+    dem : path, array or TerrainGrid
+        The DEM (see `TerrainGrid`; ``georef``, ``tile`` and ``max_zoom`` make one).
+    out_dir : path
+        A directory that does not exist or is empty; the layer is written beside it and
+        moved there when whole, so a failed run leaves nothing.
+    max_error : float
+        Metres: the finest level's bound on every height of its grid; level ``z`` is held
+        to ``max_error * coarsen ** (Z - z)`` (`level_max_error`).
+    normals : bool
+        Write per-vertex normals (quantized-mesh's ``octvertexnormals``).
+    scheduler : dask.distributed.Client or str, optional
+        Run the tiles on this cluster; the bytes are those of the serial run.
+    progress : callable, optional
+        Called with ``(tiles written, tiles in all)`` after each tile.
+
+    Returns
+    -------
+    TerrainGrid
+    """
+    options = TileOptions(max_error=max_error, coarsen=coarsen)  # checked when made
+    if options.max_error is None or options.max_error <= 0:
+        raise ValueError(f"max_error must be a positive number of metres, got {max_error!r}")
+    out_dir = os.fspath(out_dir)
+    if os.path.exists(out_dir) and (not os.path.isdir(out_dir) or os.listdir(out_dir)):
+        raise ValueError(f"{out_dir!r} exists and is not an empty directory")
+    grid = dem if isinstance(dem, TerrainGrid) else TerrainGrid(
+        dem, georef=georef, tile=tile, max_zoom=max_zoom)
+    bounds = [level_max_error(options.max_error, z, grid.max_zoom, options.coarsen)
+              for z in range(grid.max_zoom + 1)]
+    codes = [level_code(b, grid.height_range) for b in bounds]
+    parent = os.path.dirname(os.path.abspath(out_dir))
+    staging = tempfile.mkdtemp(prefix=f".{os.path.basename(out_dir)}.", dir=parent)
+    try:
+        _write_tiles(grid, codes, normals, scheduler, staging, progress)
+        with open(os.path.join(staging, "layer.json"), "w") as f:
+            json.dump(layer_json(grid, bounds, normals), f, indent=1)
+        if os.path.isdir(out_dir):
+            os.rmdir(out_dir)
+        os.rename(staging, out_dir)
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
+    return grid
+
+
+def _write_tiles(grid, codes, normals, scheduler, out_dir, progress):
+    """Encode every tile (serially or on ``scheduler``) and write its two files."""
+    margin = 1 if normals else 0
+    names = [(z, x, y) for z in range(grid.max_zoom + 1) for x, y in grid.tiles(z)]
+
+    def tasks(call):
+        for z, x, y in names:
+            yield call(encode_terrain_tile, grid.footprint, grid.patch(z, x, y, margin), z,
+                       x, y, grid.tile, codes[z], normals)
+
+    if scheduler is None:
+        results = tasks(lambda f, *a: f(*a))
+        _save(names, results, out_dir, progress)
+        return
+    from .cluster import client_for, dask_calls, run_in_order
+    call, _ = dask_calls(None)  # no source: each task is given its heights' window
+    graph = list(tasks(call))
+    with client_for(scheduler) as client:
+        _save(names, run_in_order(client, graph), out_dir, progress)
+
+
+def _save(names, results, out_dir, progress):
+    for done, ((z, x, y), (tri, mesh)) in enumerate(zip(names, results), 1):
+        folder = os.path.join(out_dir, str(z), str(x))
+        os.makedirs(folder, exist_ok=True)
+        for data, ext in ((tri, "tri"), (mesh, "terrain")):
+            with open(os.path.join(folder, f"{y}.{ext}"), "wb") as f:
+                f.write(data)
+        if progress is not None:
+            progress(done, len(names))
+
+
+def layer_json(grid, bounds, normals):
+    """Cesium's ``layer.json`` of a layer, with our ``"tri"`` key beside (Cesium ignores
+    it): the .tri tiles' URL template, their size and each level's error bound."""
     available = []
-    count = 0
-    for level in range(lay.levels):
-        z = lay.levels - 1 - level
-        rows, cols = lay.grid(level)
-        for r in range(len(rows)):
-            y = len(rows) - 1 - r
-            for c in range(len(cols)):
-                data = quantized_mesh_bytes(tile_mesh(tileset, level, r, c, georef))
-                path = os.path.join(out_dir, str(z), str(c), f"{y}.terrain")
-                os.makedirs(os.path.dirname(path), exist_ok=True)
-                with open(path, "wb") as f:
-                    f.write(data)
-                count += 1
-        available.append([{"startX": 0, "startY": 0, "endX": len(cols) - 1,
-                           "endY": len(rows) - 1}])
-    corners = georef.pixel_centres(np.array([[0, 0], [lay.width - 1, lay.height - 1]]))
+    for z in range(grid.max_zoom + 1):
+        x0, y0, x1, y1 = grid.block(z)
+        available.append([{"startX": x0, "startY": y0, "endX": x1, "endY": y1}])
     layer = {
-        "tilejson": "2.1.0", "format": "quantized-mesh-1.0", "version": "1.0.0",
-        "scheme": "tms", "tiles": ["{z}/{x}/{y}.terrain"], "projection": "EPSG:4326",
-        "bounds": [float(corners[:, 0].min()), float(corners[:, 1].min()),
-                   float(corners[:, 0].max()), float(corners[:, 1].max())],
-        "minzoom": 0, "maxzoom": lay.levels - 1, "available": available[::-1],
+        "tilejson": "2.1.0", "name": "tri-codec terrain", "version": "1.0.0",
+        "format": "quantized-mesh-1.0", "scheme": "tms", "projection": "EPSG:4326",
+        "tiles": ["{z}/{x}/{y}.terrain?v={version}"],
+        "bounds": [float(b) for b in grid.bounds], "minzoom": 0, "maxzoom": grid.max_zoom,
+        "available": available,
     }
-    with open(os.path.join(out_dir, "layer.json"), "w") as f:
-        json.dump(layer, f, indent=1)
-    return count
+    if normals:
+        layer["extensions"] = ["octvertexnormals"]
+    layer["tri"] = {"tiles": ["{z}/{x}/{y}.tri"], "tile": grid.tile,
+                    "samples": grid.tile + 1, "maxError": bounds,
+                    "heightsOutside": "taper"}
+    return layer
