@@ -2,14 +2,14 @@
 
 ``encode(array) -> bytes`` and ``decode(bytes) -> array`` are the whole job; `Decoder`
 decodes a stream level by level for progressive display; `EncodeOptions` holds the
-encoder's options as one object.
+encoder's options as one object, `TileOptions` a tile set's (`codec.tiles`).
 
 The names are imported when first used (PEP 562), so that ``import codec`` and the
 command line's ``--help`` do not load numba.
 """
 from typing import TYPE_CHECKING, Any
 
-from .options import EncodeOptions
+from .options import EncodeOptions, TileOptions
 
 if TYPE_CHECKING:
     from .decoder import (Decoder, TruncatedFileWarning, decode, decode_mesh, read_header,
@@ -24,9 +24,9 @@ _HOMES = {
     "METRICS": "format", "TriFormatError": "format",
 }
 
-__all__ = ["DEFAULT_METRIC", "METRICS", "Decoder", "EncodeOptions", "TriFormatError",
-           "TruncatedFileWarning", "decode", "decode_mesh", "encode", "read_header",
-           "read_info"]
+__all__ = ["DEFAULT_METRIC", "METRICS", "Decoder", "EncodeOptions", "TileOptions",
+           "TriFormatError", "TruncatedFileWarning", "decode", "decode_mesh", "encode",
+           "read_header", "read_info"]
 
 
 def __getattr__(name: str) -> Any:

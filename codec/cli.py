@@ -12,8 +12,9 @@ import warnings
 import click
 
 from .format import MAX_PIXELS, METRICS, TriFormatError
-from .options import (BOUNDED_METRIC, DEFAULT_DENSITY, DEFAULT_EFFORT, DEFAULT_METRIC,
-                      MAX_QUALITY, QUALITY_PSNR, EncodeOptions, quality_psnr)
+from .options import (BOUNDED_METRIC, DEFAULT_COARSEN, DEFAULT_DENSITY, DEFAULT_EFFORT,
+                      DEFAULT_METRIC, MAX_QUALITY, QUALITY_PSNR, EncodeOptions, TileOptions,
+                      quality_psnr)
 from .targets import MAX_EFFORT
 
 _VERSION = functools.partial(click.version_option, package_name="tri-codec")
@@ -571,10 +572,10 @@ def _echo_comparison(data, path, max_pixels):
         raise ValueError(f"--compare image is {original.dtype} {original.shape}, the file "
                          f"holds {decoded.dtype} {decoded.shape}: compare with the image "
                          "it was encoded from")
-    rules = targets.Targets(original, None, None, None)
-    reached = rules.reached(original, decoded)
+    peak = targets.peak(original.dtype, original)
+    reached = targets.measure(original, decoded, peak)
     click.echo(f"RMSE {reached['rmse']:.4f}, PSNR {reached['psnr']:.2f} dB (peak "
-               f"{rules.peak:g}), max error {reached['max_error']:g}")
+               f"{peak:g}), max error {reached['max_error']:g}")
 
 
 @click.command(epilog=_TILE_EXAMPLES)
@@ -591,7 +592,8 @@ def _echo_comparison(data, path, max_pixels):
               help="Refinement metric.")
 @click.option("--levels", type=click.IntRange(min=1),
               help="Pyramid levels [default: down to one tile].")
-@click.option("--coarsen", type=click.FloatRange(min=1), default=2.0, show_default=True,
+@click.option("--coarsen", type=click.FloatRange(min=1), default=DEFAULT_COARSEN,
+              show_default=True,
               help="Each pyramid level's targets are this many times looser.")
 @click.option("--verify", is_flag=True,
               help="Decode every tile and check the borders neighbours share before the "
@@ -604,13 +606,14 @@ def tile(source, output, tile, max_error, rmse, psnr, metric, levels, coarsen, v
     """Encode a raster of any size (.npy, GeoTIFF, .zarr) as a set of crack-free .tri
     tiles with a pyramid, read by windows (see format_spec/tiles.md)."""
     from . import io
+    options = TileOptions(max_error=max_error, rmse=rmse, psnr=psnr, metric=metric,
+                          coarsen=coarsen)
     from .tiles import TileSet, encode_tiles  # dask only for tile sets
     io.check_output(output)
     with io.open_output(output) as out, _TileProgress(_show_progress(False)) as bar:
         try:
-            encode_tiles(source, out, tile=tile, levels=levels, max_error=max_error,
-                         rmse=rmse, psnr=psnr, metric=metric, coarsen=coarsen,
-                         scheduler=scheduler, progress=bar.update)
+            encode_tiles(source, out, options, tile=tile, levels=levels, scheduler=scheduler,
+                         progress=bar.update)
         except EOFError:  # numpy's word for an empty or cut .npy (click's for "Aborted!")
             raise ValueError(f"cannot read {source}: the file is empty or cut short") from None
         size = out.tell()

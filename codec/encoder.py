@@ -12,17 +12,17 @@ from . import format as fmt
 from .mesh import ProgressiveMesh
 from .metrics import METRICS, metric_id
 from .decoder import decode, read_info
-from .options import (BOUNDED_METRIC, DEFAULT_DENSITY, DEFAULT_EFFORT,  # their one home
-                      DEFAULT_METRIC, EncodeOptions)
+from .options import DEFAULT_DENSITY, DEFAULT_METRIC, EncodeOptions, metric_for
 from .refine import Refiner, point_budget
 
 MIN_BITS_PER_POINT = 6  # no file here has cost less: bounds the points a byte budget buys
 GRID_DENSITY = 0.009
 """A point or byte budget expected to give fewer points than this share of the pixels
 puts new points on a 2-pixel grid: positions then cost about 2 bits less, which buys
-20-25% more points in the same bytes. Measured with relocation (`DEFAULT_EFFORT`) on
-camera and astronaut (gray), grid 2 against grid 1: +0.5-1.1 dB at 0.03-0.05 bpp,
--0.05..+0.2 dB at 0.1 bpp (0.7% expected), -0.5 dB at 0.15 bpp (1.1%)."""
+20-25% more points in the same bytes. Measured with relocation
+(`codec.options.DEFAULT_EFFORT`) on camera and astronaut (gray), grid 2 against grid 1:
++0.5-1.1 dB at 0.03-0.05 bpp, -0.05..+0.2 dB at 0.1 bpp (0.7% expected), -0.5 dB at
+0.15 bpp (1.1%)."""
 TYPICAL_BITS_PER_POINT = 14  # to guess the points a byte budget buys (12-16 measured)
 LEVEL_GROWTH = 8.0
 """Points grow 8x a level. Finer schedules cost more bytes at equal points (which level a
@@ -163,7 +163,7 @@ def encode(image: npt.ArrayLike, options: EncodeOptions | None = None, *,
         coded in YCoCg-R.
     metric : str, optional
         Refinement metric, one of `codec.METRICS`; by default `DEFAULT_METRIC`, or
-        `BOUNDED_METRIC` when ``max_error`` is given.
+        `codec.options.BOUNDED_METRIC` when ``max_error`` is given (`metric_for`).
     points, density : int, float, optional
         Point budget (corners included) or the fraction of the pixels.
     rmse, psnr, max_error : float, optional
@@ -212,8 +212,7 @@ def encode(image: npt.ArrayLike, options: EncodeOptions | None = None, *,
     bytes_only = max_bytes is not None and points is None and density is None
     if bytes_only:
         budget = min(budget, max(n_corners, int(max_bytes) * 8 // MIN_BITS_PER_POINT))
-    if metric is None:
-        metric = BOUNDED_METRIC if max_error is not None else DEFAULT_METRIC
+    metric = metric_for(metric, max_error)
 
     expected = max_bytes * 8 / TYPICAL_BITS_PER_POINT if bytes_only else budget
     # error targets keep every pixel available, so that any target can be met

@@ -1,5 +1,6 @@
 """The encoder's options in one object, `EncodeOptions`: what `codec.encode`, the command
-line, the Pillow plugin, the zarr codec and the Dask tasks all take, checked when made.
+line, the Pillow plugin, the zarr codec and the Dask tasks all take, checked when made;
+and a tile set's, `TileOptions` (`codec.tiles.encode_tiles`, ``tri-tile``).
 
 ``quality`` (0..100, as cwebp's and avifenc's ``-q``) is a PSNR target on an increasing
 map, `quality_psnr`, linear between the points of `QUALITY_PSNR`, so that a higher
@@ -8,6 +9,7 @@ This module and `codec.targets` import no numba: ``--help`` answers at once, and
 options are refused before any kernel loads.
 """
 import dataclasses
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -28,6 +30,20 @@ QUALITY_PSNR = ((0, 26.0), (80, 36.0), (MAX_QUALITY, 42.0))
 100 on camera, astronaut, coffee and chelsea (Pillow's WebP: 26.5, 36.2 and 41.7 dB), so
 that a quality means about what it means to cwebp's users. A first map, 20 + 0.3 * q dB,
 asked 44 dB at -q 80, 8 dB over WebP's 36: 5660 bytes (11 bpp) on astronaut 64x64."""
+
+
+def metric_for(metric: str | None, max_error: float | None) -> str:
+    """The refinement metric: ``metric``, or by default `BOUNDED_METRIC` under a max-error
+    bound and `DEFAULT_METRIC` otherwise."""
+    if metric is not None:
+        return metric
+    return BOUNDED_METRIC if max_error is not None else DEFAULT_METRIC
+
+
+def _check_metric(metric: str | None) -> None:
+    if metric is not None:
+        from .metrics import metric_id  # numba: only when a metric is named
+        metric_id(metric)
 
 
 def quality_psnr(quality: float) -> float:
@@ -64,9 +80,7 @@ class EncodeOptions:
                 raise ValueError("give quality or psnr, not both (quality is a PSNR target)")
         targets.validate(self.points, self.density, self.rmse, self.target_psnr,
                          self.max_error, self.max_bytes, self.effort, self.levels)
-        if self.metric is not None:
-            from .metrics import metric_id  # numba: only when a metric is named
-            metric_id(self.metric)
+        _check_metric(self.metric)
 
     @classmethod
     def of(cls, options: "EncodeOptions | None" = None, **keywords: Any) -> "EncodeOptions":
@@ -88,3 +102,41 @@ class EncodeOptions:
         """The options that differ from the defaults, as `codec.encode`'s keywords."""
         return {field.name: getattr(self, field.name) for field in dataclasses.fields(self)
                 if getattr(self, field.name) != field.default}
+
+
+
+DEFAULT_COARSEN = 2.0
+"""A tile set's pyramid level ``l`` is held to the targets times ``2 ** l``: the error
+doubles with each level up, as the sample spacing does (the geometric error terrain
+clients expect of a zoom level)."""
+
+
+@dataclass(frozen=True)
+class TileOptions:
+    """How to encode a tile set: targets over the whole raster (at least one of
+    ``max_error``, ``rmse``, ``psnr``; `codec.targets` says what they mean), the
+    refinement metric, and ``coarsen``: level ``l`` of the pyramid is held to the targets
+    times ``coarsen ** l`` (1: every level to the level-0 targets). Checked when made."""
+    max_error: float | None = None
+    rmse: float | None = None
+    psnr: float | None = None
+    metric: str | None = None
+    coarsen: float = DEFAULT_COARSEN
+
+    def __post_init__(self) -> None:
+        targets.validate(rmse=self.rmse, psnr=self.psnr, max_error=self.max_error)
+        if self.max_error is None and self.rmse is None and self.psnr is None:
+            raise ValueError("tiles need an error target over the whole: max_error, rmse "
+                             "or psnr")
+        coarsen = targets.number("coarsen", self.coarsen)
+        if not (math.isfinite(coarsen) and coarsen >= 1):
+            raise ValueError(f"coarsen must be a number >= 1, got {self.coarsen!r}")
+        _check_metric(self.metric)
+
+    @classmethod
+    def of(cls, options: "TileOptions | None" = None, **keywords: Any) -> "TileOptions":
+        """``options`` (or none) with the fields given as ``keywords`` replaced; an
+        unknown keyword is a `TypeError`."""
+        if options is None:
+            return cls(**keywords)
+        return dataclasses.replace(options, **keywords)

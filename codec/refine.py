@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import delaunay, metrics, raster
-from .targets import peak as default_peak
+from . import targets
 from ._jit import jit_inline, jit_noalloc
 
 State = namedtuple("State", "image curv values cand score maxabs sse heap heap_pos eheap "
@@ -356,27 +356,6 @@ def point_budget(n_pixels, points=None, density=None):
     return budget
 
 
-def _targets(f, points, density, rmse, psnr, max_error, peak):
-    """Point budget, target SSE and target max error in the image's units (-1: none)."""
-    height, width, channels = f.shape
-    n_pixels = height * width
-    if density is not None and not 0.0 < density <= 1.0:
-        raise ValueError(f"density must be in (0, 1], got {density}")
-    budget = point_budget(n_pixels, points, density)
-    if budget < 1:
-        raise ValueError(f"point budget must be at least 1, got {budget}")
-    target_rmse = -1.0
-    if rmse is not None:
-        target_rmse = float(rmse)
-    if psnr is not None:
-        if peak is None:
-            raise ValueError("a PSNR target needs the peak value")
-        target_rmse = max(target_rmse, float(peak) / 10.0 ** (float(psnr) / 20.0))
-    target_sse = target_rmse * target_rmse * n_pixels * channels if target_rmse >= 0 else -1.0
-    target_err = float(max_error) if max_error is not None else -1.0
-    return budget, target_sse, target_err
-
-
 class Refiner:
     """Resumable refinement of one image; see `refine` for the parameters."""
 
@@ -550,10 +529,14 @@ def refine(image, metric="SVS", *, points=None, density=None, rmse=None, psnr=No
         Stops at the first point count where any rule holds, or when no pixel is left
         with an error.
     """
+    targets.validate(points, density, rmse, psnr, max_error)
     refiner = Refiner(image, metric, grid)
+    height, width, channels = refiner.image.shape
     if psnr is not None and peak is None:
-        peak = default_peak(np.asarray(image).dtype, image)
-    budget, target_sse, target_err = _targets(refiner.image, points, density, rmse, psnr,
-                                              max_error, peak)
-    refiner.run(budget, target_sse, target_err, progress)
+        peak = targets.peak(np.asarray(image).dtype, image)
+    # stop rules, not targets: the first that holds ends the refinement (`codec.targets`)
+    target_sse, target_err = targets.coded_stops(
+        targets.first_stop_rmse(rmse, psnr, peak), max_error, 1.0, width * height * channels)
+    refiner.run(point_budget(width * height, points, density), target_sse, target_err,
+                progress)
     return refiner.result()

@@ -1,9 +1,21 @@
 """Target rules: what the numbers a caller asks for mean, and when a file meets them.
 
-The PSNR peak, a PSNR as the RMSE the refinement steers, the checks of the numbers
-given, the refinement that goes on until the decoded output meets the targets, and the
-figures a decoded file reached. The encoder and the tiles take them from here. It
-imports no numba, so that options can be checked before the kernels load.
+The one home of: the PSNR peak (`peak`), a PSNR as the RMSE the refinement steers
+(`rmse_of_psnr`), the checks of the numbers given (`validate`), the targets in coded
+units (`coded_stops`), the refinement that goes on until the decoded output meets the
+targets (`refine_until_met`) and the figures a decoded result reached (`measure`). The
+encoder, the refinement, the tiles, the command line and the plugins take them from
+here. It imports no numba, so that options can be checked before the kernels load.
+
+All or any: **a file meets its targets when all of them hold.** An RMSE and a PSNR
+asked together are held to the smaller RMSE of the two (`strictest_rmse`), a max error
+beside them as well, and the refinement goes on until every one holds on the decoded
+output (`refine_until_met`): so `codec.encode` and the tiles. One caller keeps the other
+rule, by name: `codec.refine.refine` is the greedy's own stop, which ends at the first
+of its rules that holds (a point count, a share of the pixels, an error: the kernel's
+``any``), so its ``rmse`` and ``psnr`` stop at the larger RMSE (`first_stop_rmse`).
+The kernel's stops are ``any`` for the encoder too; `refine_until_met` turns them into
+``all`` by going on.
 """
 import numpy as np
 
@@ -37,10 +49,61 @@ def psnr_of_rmse(rmse, peak_value):
     return 20.0 * np.log10(peak_value / rmse) if rmse > 0 else np.inf
 
 
+def strictest_rmse(rmse, psnr, peak_value):
+    """The RMSE that meets both ``rmse`` and ``psnr`` (either may be None): the smaller,
+    as all targets must hold. None when neither is given."""
+    if psnr is None:
+        return rmse
+    from_psnr = rmse_of_psnr(psnr, peak_value)
+    return from_psnr if rmse is None else min(rmse, from_psnr)
+
+
+def first_stop_rmse(rmse, psnr, peak_value):
+    """The RMSE at which the first of ``rmse`` and ``psnr`` holds: the larger. Only
+    `codec.refine.refine`'s stop rules take it (they end at the first that holds)."""
+    if psnr is None:
+        return rmse
+    from_psnr = rmse_of_psnr(psnr, peak_value)
+    return from_psnr if rmse is None else max(rmse, from_psnr)
+
+
+def coded_stops(rmse, max_error, step, n_samples):
+    """The refinement's stops in the coded domain of a quantizer of value ``step``:
+    total squared error over ``n_samples`` samples and largest error (-1: none)."""
+    sse = -1.0 if rmse is None else (rmse / step) ** 2 * n_samples
+    err = -1.0 if max_error is None else max_error / step
+    return sse, err
+
+
+def _error(original, decoded):
+    """``decoded - original`` in float64, in sample units."""
+    return decoded.astype(np.float64) - original.astype(np.float64)
+
+
+def measure(original, decoded, peak_value):
+    """The figures of ``decoded`` against ``original``: ``rmse``, ``psnr`` (dB, on
+    ``peak_value``) and ``max_error``, in sample units."""
+    err = _error(original, decoded)
+    rmse = float(np.sqrt(np.mean(err * err)))
+    return {"rmse": rmse, "psnr": float(psnr_of_rmse(rmse, peak_value)),
+            "max_error": float(np.abs(err).max())}
+
+
+def meets_share(original, decoded, rmse, max_error, pixels, channels):
+    """All targets hold on ``decoded``, its squared error counted against the budget of
+    ``pixels`` pixels of ``channels`` at ``rmse`` (a tile's share of a whole raster's
+    budget: the pixels it answers for, not all it holds)."""
+    err = _error(original, decoded)
+    if max_error is not None and np.abs(err).max() > max_error:
+        return False
+    return rmse is None or float(np.sum(err * err)) <= rmse ** 2 * pixels * channels
+
+
 MAX_EFFORT = 6  # the highest effort level: `codec.encoder.EFFORTS` holds one per level
 
 
-def _number(name, value):
+def number(name, value):
+    """``value`` as a float, or a ValueError naming ``name``."""
     try:
         return float(value)
     except (TypeError, ValueError):
@@ -57,7 +120,7 @@ def validate(points=None, density=None, rmse=None, psnr=None, max_error=None,
     if not whole:
         raise ValueError(f"effort must be an integer in 0..{MAX_EFFORT}, got {effort!r}")
     if points is not None:
-        count = _number("points", points)
+        count = number("points", points)
         if not (np.isfinite(count) and count == int(count) and count >= 1):
             raise ValueError(f"points must be a positive whole number of points "
                              f"(corners included), got {points!r}")
@@ -65,13 +128,13 @@ def validate(points=None, density=None, rmse=None, psnr=None, max_error=None,
                               ("max_error", max_error, "in sample units"),
                               ("max_bytes", max_bytes, "bytes")):
         if value is not None:
-            number = _number(name, value)
-            if not (np.isfinite(number) and number >= 0):
+            given = number(name, value)
+            if not (np.isfinite(given) and given >= 0):
                 raise ValueError(f"{name} must be a non-negative number ({unit}), "
                                  f"got {value!r}")
     if psnr is not None:
-        number = _number("psnr", psnr)
-        if not (np.isfinite(number) and number > 0):
+        given = number("psnr", psnr)
+        if not (np.isfinite(given) and given > 0):
             # 0 dB is an error as large as the peak itself: any flat picture meets it
             raise ValueError(f"psnr must be a positive number of dB, got {psnr!r}")
     if levels is not None:
@@ -79,8 +142,8 @@ def validate(points=None, density=None, rmse=None, psnr=None, max_error=None,
         if not (int(levels) == levels and 1 <= levels <= MAX_LEVELS):
             raise ValueError(f"levels must be an integer in 1..{MAX_LEVELS}, got {levels!r}")
     if density is not None:
-        number = _number("density", density)
-        if not 0 < number <= 1:
+        given = number("density", density)
+        if not 0 < given <= 1:
             raise ValueError(f"density must be a share of the pixels in (0, 1], "
                              f"got {density!r}")
 
@@ -101,10 +164,7 @@ class Targets:
     def __init__(self, image, rmse, psnr, max_error):
         self.peak = peak(image.dtype, image)
         self.asked = {"rmse": rmse, "psnr": psnr, "max_error": max_error}
-        self.rmse = rmse
-        if psnr is not None:
-            from_psnr = rmse_of_psnr(psnr, self.peak)
-            self.rmse = from_psnr if rmse is None else min(rmse, from_psnr)
+        self.rmse = strictest_rmse(rmse, psnr, self.peak)  # all targets hold
         self.max_error = max_error
 
     def any(self):
@@ -113,17 +173,12 @@ class Targets:
     def coded_stops(self, step, n_samples):
         """The refinement's stops in the coded domain: total squared error and largest
         error (-1: none), for a quantizer of this value step."""
-        sse = -1.0 if self.rmse is None else (self.rmse / step) ** 2 * n_samples
-        err = -1.0 if self.max_error is None else self.max_error / step
-        return sse, err
+        return coded_stops(self.rmse, self.max_error, step, n_samples)
 
     def reached(self, original, decoded):
         """The figures of ``decoded`` against ``original``: rmse, psnr (dB, on `peak`)
-        and max_error, in sample units."""
-        err = decoded.astype(np.float64) - original.astype(np.float64)
-        rmse = float(np.sqrt(np.mean(err * err)))
-        return {"rmse": rmse, "psnr": float(psnr_of_rmse(rmse, self.peak)),
-                "max_error": float(np.abs(err).max())}
+        and max_error, in sample units (`measure`)."""
+        return measure(original, decoded, self.peak)
 
     def met(self, original, decoded):
         return not self.missed(original, decoded)

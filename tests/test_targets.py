@@ -100,3 +100,47 @@ def test_every_effort_level_makes_a_file_and_more_is_refused():
         assert out.shape == img.shape
     with pytest.raises(ValueError, match=f"effort must be an integer in 0..{targets.MAX_EFFORT}"):
         codec.encode(img, effort=targets.MAX_EFFORT + 1)
+
+
+def test_all_targets_hold_and_only_the_greedy_stops_at_the_first():
+    peak = 255.0
+    # all: psnr 20 dB is an RMSE of 25.5; with rmse=3 both hold at 3
+    assert targets.strictest_rmse(3.0, 20.0, peak) == 3.0
+    assert targets.strictest_rmse(None, 20.0, peak) == pytest.approx(25.5)
+    assert targets.strictest_rmse(3.0, None, peak) == 3.0
+    # any: codec.refine.refine stops at the first rule that holds, the larger RMSE
+    assert targets.first_stop_rmse(3.0, 20.0, peak) == pytest.approx(25.5)
+    assert targets.strictest_rmse(None, None, peak) is None
+    assert targets.first_stop_rmse(None, None, peak) is None
+    from codec.refine import refine
+    img = smooth(24, 24)
+    loose = refine(img, "MAE", rmse=3.0, psnr=20.0)
+    assert len(loose.points) == len(refine(img, "MAE", psnr=20.0).points)
+
+
+def test_coded_stops_are_the_targets_in_quantizer_steps():
+    assert targets.coded_stops(None, None, 2.0, 10) == (-1.0, -1.0)
+    assert targets.coded_stops(4.0, 3.0, 2.0, 10) == (40.0, 1.5)
+
+
+def test_a_tile_meets_its_share_of_the_budget():
+    img = smooth(8, 8)
+    off = img.astype(np.int16) + 2  # every sample 2 off: squared error 4 a sample
+    assert targets.meets_share(img, off, 2.0, None, 64, 1)
+    assert not targets.meets_share(img, off, 2.0, None, 63, 1)  # fewer pixels answered for
+    assert not targets.meets_share(img, off, None, 1.5, 64, 1)
+    figures = targets.measure(img, off, 255.0)
+    assert figures["rmse"] == 2.0 and figures["max_error"] == 2.0
+
+
+@pytest.mark.parametrize("options, message", [
+    ({}, "error target"), ({"psnr": 0}, "psnr must be a positive"),
+    ({"rmse": -1}, "rmse must be a non-negative"),
+    ({"max_error": 1, "coarsen": 0.5}, "coarsen must be a number >= 1"),
+    ({"max_error": 1, "coarsen": "x"}, "coarsen must be a number"),
+])
+def test_tile_options_are_checked_when_made(options, message):
+    with pytest.raises(ValueError, match=message):
+        codec.TileOptions(**options)
+    with pytest.raises(TypeError):
+        codec.TileOptions.of(codec.TileOptions(max_error=1), tile=3)

@@ -19,6 +19,7 @@ import numpy as np
 
 from .. import decoder
 from ..format import TriFormatError
+from ..options import TileOptions
 from .encode import Targets, encode_edge, encode_tile, make_targets, new_layout, plan
 from .layout import Layout, parse_header
 from .sources import ArraySource, NpySource, Source, TiffSource, ZarrSource, as_source
@@ -26,10 +27,12 @@ from .sources import ArraySource, NpySource, Source, TiffSource, ZarrSource, as_
 DEFAULT_TILE = 1024
 
 
-def encode_tiles(raster, out, *, tile=DEFAULT_TILE, levels=None, max_error=None, rmse=None,
-                 psnr=None, metric=None, coarsen=2.0, georef=None, scheduler=None,
-                 progress=None):
+def encode_tiles(raster, out, options=None, *, tile=DEFAULT_TILE, levels=None, georef=None,
+                 scheduler=None, progress=None, **keywords):
     """Encode a raster as a tile set written to ``out``.
+
+    The targets, the metric and ``coarsen`` are the fields of `codec.TileOptions`: give
+    them as keywords, or as ``options`` (keywords given beside it replace its fields).
 
     Parameters
     ----------
@@ -48,9 +51,9 @@ def encode_tiles(raster, out, *, tile=DEFAULT_TILE, levels=None, max_error=None,
         8/16-bit samples, the raster's range otherwise.
     coarsen : float
         Level ``l`` of the pyramid is held to the targets times ``coarsen ** l`` (an RMSE
-        for a PSNR): by default the error doubles with each level up, as the sample
-        spacing does, the geometric error terrain clients expect of a zoom level;
-        1 holds every level to the level-0 targets.
+        for a PSNR): by default (`codec.options.DEFAULT_COARSEN`) the error doubles with
+        each level up, as the sample spacing does, the geometric error terrain clients
+        expect of a zoom level; 1 holds every level to the level-0 targets.
     metric : str, optional
         Refinement metric (`codec.METRICS`).
     georef : codec.metadata.Georef, optional
@@ -65,19 +68,19 @@ def encode_tiles(raster, out, *, tile=DEFAULT_TILE, levels=None, max_error=None,
     -------
     Layout
     """
+    options = TileOptions.of(options, **keywords)  # checked when made
     source = as_source(raster)
     layout = new_layout(source, tile, levels, georef)
-    args = dict(max_error=max_error, rmse=rmse, psnr=psnr, metric=metric, coarsen=coarsen)
-    make_targets(layout.dtype, layout.channels, [(0.0, 1.0)], **args)  # bad options: now
+    make_targets(layout.dtype, layout.channels, [(0.0, 1.0)], options)  # the dtype's rules
     if scheduler is None:
         def window(level, rows, cols):
             return source.read(level, rows, cols)
-        _write(layout, plan(layout, source, args, lambda f, *a: f(*a), window), out,
+        _write(layout, plan(layout, source, options, lambda f, *a: f(*a), window), out,
                progress)
         return layout
     from .cluster import client_for, dask_calls, run_in_order
     call, window = dask_calls(source)
-    tasks = list(plan(layout, source, args, call, window))
+    tasks = list(plan(layout, source, options, call, window))
     with client_for(scheduler) as client:
         _write(layout, run_in_order(client, tasks), out, progress)
     return layout
@@ -286,5 +289,5 @@ def _check_seams(level, row, col, tile, left, above):
 
 
 __all__ = ["ArraySource", "DEFAULT_TILE", "Layout", "NpySource", "Source", "Targets",
-           "TiffSource", "TileSet", "ZarrSource", "as_source", "encode_edge", "encode_files",
-           "encode_tile", "encode_tiles", "make_targets"]
+           "TileOptions", "TiffSource", "TileSet", "ZarrSource", "as_source", "encode_edge",
+           "encode_files", "encode_tile", "encode_tiles", "make_targets"]

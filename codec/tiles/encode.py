@@ -21,21 +21,22 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import encoder, quantize, raster, voids
+from .. import encoder, quantize, raster, targets as target_rules, voids
 from .. import format as fmt
 from ..metrics import metric_id
+from ..options import metric_for
 from ..quantize import Quantizer
 from ..refine import Refiner
 from .layout import Layout
 
-GROWTH = 20  # decoded output off target: refine on by 1/20 of the points (as codec.encoder)
-
 
 @dataclass(frozen=True)
 class Targets:
-    """Error targets in sample units, the quantizer shared by every tile and the metric.
+    """One level's error targets in sample units, the quantizer shared by every tile and
+    the metric.
 
-    ``rmse`` holds a PSNR target too, converted with the raster's peak.
+    ``rmse`` holds a PSNR target too, converted with the raster's peak: all must hold
+    (`codec.targets.strictest_rmse`).
     """
     max_error: float
     rmse: float
@@ -44,19 +45,14 @@ class Targets:
 
     def coded(self, n_samples):
         """Refinement targets ``(sse, max error)`` in coded units (-1: none)."""
-        step = self.quantizer.step
-        sse = -1.0 if self.rmse is None else (self.rmse / step) ** 2 * n_samples
-        err = -1.0 if self.max_error is None else self.max_error / step
-        return sse, err
+        return target_rules.coded_stops(self.rmse, self.max_error, self.quantizer.step,
+                                        n_samples)
 
     def met(self, original, decoded, owned):
         """Targets met by ``decoded``, its squared error counted against ``owned`` pixels'
         worth of budget (the pixels no earlier tile holds)."""
-        err = decoded.astype(np.float64) - original.astype(np.float64)
-        if self.max_error is not None and np.abs(err).max() > self.max_error:
-            return False
-        channels = self.quantizer.channels
-        return self.rmse is None or float(np.sum(err * err)) <= self.rmse ** 2 * owned * channels
+        return target_rules.meets_share(original, decoded, self.rmse, self.max_error, owned,
+                                        self.quantizer.channels)
 
 
 def minmax(pixels, nodata=None):
@@ -67,32 +63,19 @@ def minmax(pixels, nodata=None):
     return (float(valid.min()), float(valid.max())) if valid.size else (math.inf, -math.inf)
 
 
-def make_targets(dtype, channels, ranges, max_error=None, rmse=None, psnr=None, metric=None,
-                 level=0, coarsen=1.0):
+def make_targets(dtype, channels, ranges, options, level=0):
     """The `Targets` of level ``level`` of a raster whose windows span ``ranges`` (`minmax`
     of each; only read for float samples and for PSNR on types other than 8/16-bit): the
-    level-0 targets times ``coarsen ** level``."""
+    level-0 targets of ``options`` (`codec.TileOptions`) times ``coarsen ** level``."""
     dtype = np.dtype(dtype)
-    for name, value in (("max_error", max_error), ("rmse", rmse)):
-        if value is not None and not (np.isfinite(value) and value >= 0):
-            raise ValueError(f"{name} must be a non-negative number, got {value}")
-    if max_error is None and rmse is None and psnr is None:
-        raise ValueError("tiles need an error target over the whole: max_error, rmse or psnr")
     lo = min((r[0] for r in ranges), default=0.0)
     hi = max((r[1] for r in ranges), default=0.0)
     if not lo <= hi:  # every sample a void
         lo = hi = 0.0
-    if psnr is not None:
-        if not np.isfinite(psnr):
-            raise ValueError(f"psnr must be finite, got {psnr}")
-        peak = {np.dtype(np.uint8): 255.0, np.dtype(np.uint16): 65535.0}.get(dtype,
-                                                                              hi - lo or 1.0)
-        from_psnr = peak / 10.0 ** (psnr / 20.0)
-        rmse = from_psnr if rmse is None else min(rmse, from_psnr)
-    if not (np.isfinite(coarsen) and coarsen >= 1):
-        raise ValueError(f"coarsen must be a number >= 1, got {coarsen}")
-    scale = float(coarsen) ** level
-    max_error = None if max_error is None else max_error * scale
+    rmse = target_rules.strictest_rmse(options.rmse, options.psnr,
+                                       target_rules.peak(dtype, (lo, hi)))
+    scale = float(options.coarsen) ** level
+    max_error = None if options.max_error is None else options.max_error * scale
     rmse = None if rmse is None else rmse * scale
     if dtype.kind == "f" and 0 in (max_error, rmse):
         raise ValueError("an error of 0 cannot be asked of a tiled float grid: give "
@@ -100,23 +83,15 @@ def make_targets(dtype, channels, ranges, max_error=None, rmse=None, psnr=None, 
     probe = np.zeros((1, 2, channels), dtype)  # a window of the raster's range
     probe[0, 0], probe[0, 1] = lo, hi
     quantizer = quantize.choose(probe if channels > 1 else probe[:, :, 0], max_error, rmse)
-    if metric is None:
-        metric = encoder.BOUNDED_METRIC if max_error is not None else encoder.DEFAULT_METRIC
-    return Targets(max_error, rmse, metric_id(metric), quantizer)
+    metric = metric_id(metric_for(options.metric, options.max_error))
+    return Targets(max_error, rmse, metric, quantizer)
 
 
 def _refine(refiner, original, draw, targets, owned, sse, err):
     """Refine until the decoded output (``draw`` of a `Refinement`) meets the targets."""
-    budget = refiner.width * refiner.height
-    refiner.run(budget, sse, err)
-    while True:
-        res = refiner.result()
-        if targets.met(original, draw(res), owned) or refiner.n_points >= budget:
-            return res
-        before = refiner.n_points
-        refiner.run(min(budget, before + max(1, before // GROWTH)))
-        if refiner.n_points == before:
-            return res
+    return target_rules.refine_until_met(
+        refiner, refiner.width * refiner.height, sse, err,
+        lambda res: targets.met(original, draw(res), owned))
 
 
 def encode_edge(line, targets):
@@ -232,7 +207,7 @@ def _line_filled(line, holes):
     return arr.astype(line.dtype).reshape(line.shape)
 
 
-def plan(layout, source, targets_args, call, window):
+def plan(layout, source, options, call, window):
     """Every task of a tile set, as ``call(function, *args)`` results; yields the tiles'
     in index order: the serial loop's calls run as the tiles are asked for (each tile's
     bytes can be written before the next is made), a Dask run's build its graph.
@@ -242,12 +217,11 @@ def plan(layout, source, targets_args, call, window):
     dtype = layout.dtype
     ranges = []
     nodata = source.nodata
-    if dtype.kind == "f" or (targets_args.get("psnr") is not None
-                             and dtype not in (np.uint8, np.uint16)):
+    if dtype.kind == "f" or (options.psnr is not None and dtype not in (np.uint8, np.uint16)):
         rows, cols = layout.grid(0)
         ranges = [call(minmax, window(0, r, c), nodata) for r in rows for c in cols]
     for level in range(layout.levels):
-        targets = call(_targets_of, dtype, layout.channels, targets_args, level, *ranges)
+        targets = call(_targets_of, dtype, layout.channels, options, level, *ranges)
         rows, cols = layout.grid(level)
         for i, r in enumerate(rows):
             for j, c in enumerate(cols):
@@ -255,8 +229,8 @@ def plan(layout, source, targets_args, call, window):
                 yield call(encode_tile, window(level, r, c), targets, owned, nodata)
 
 
-def _targets_of(dtype, channels, args, level, *ranges):
-    return make_targets(dtype, channels, ranges, level=level, **args)
+def _targets_of(dtype, channels, options, level, *ranges):
+    return make_targets(dtype, channels, ranges, options, level)
 
 
 def new_layout(source, tile, levels, georef=None):
