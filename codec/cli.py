@@ -310,8 +310,7 @@ def encode(inputs, output, quality, metric, points, density, rmse, psnr, max_err
         if not os.path.isdir(output):
             raise ValueError(f"--scheduler writes into an existing folder, not {output!r}")
         from .tiles import encode_files  # dask only when a cluster is asked for
-        for dst in encode_files(_sources(inputs), output, scheduler=scheduler,
-                                **options.keywords()):
+        for dst in encode_files(_sources(inputs), output, options, scheduler=scheduler):
             if not quiet:
                 click.echo(f"{dst}: {os.path.getsize(dst)} bytes", err=True)
         return

@@ -98,11 +98,6 @@ class EncodeOptions:
         """The PSNR target in dB: ``psnr``, or the one ``quality`` stands for."""
         return quality_psnr(self.quality) if self.quality is not None else self.psnr
 
-    def keywords(self) -> dict[str, Any]:
-        """The options that differ from the defaults, as `codec.encode`'s keywords."""
-        return {field.name: getattr(self, field.name) for field in dataclasses.fields(self)
-                if getattr(self, field.name) != field.default}
-
 
 
 DEFAULT_COARSEN = 2.0

@@ -275,9 +275,11 @@ def test_dask_batch_of_files_equals_serial(client, tmp_path):
         names.append(str(tmp_path / f"im{i}.png"))
         Image.fromarray(img).save(names[-1])
     serial = tiles.encode_files(names, tmp_path / "serial", psnr=30, effort=0)
-    parallel = tiles.encode_files(names, tmp_path / "dask", psnr=30, effort=0,
+    from codec.tiles import batch  # the batch API's own module, re-exported by codec.tiles
+    parallel = batch.encode_files(names, tmp_path / "dask", codec.EncodeOptions(psnr=30, effort=0),
                                   scheduler=client)
     assert [os.path.basename(p) for p in parallel] == ["im0.tri", "im1.tri", "im2.tri"]
+    assert tiles.encode_files is batch.encode_files
     for a, b in zip(serial, parallel):
         assert open(a, "rb").read() == open(b, "rb").read()
         assert codec.decode(open(b, "rb").read()).shape == (40, 48)

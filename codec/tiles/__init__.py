@@ -11,7 +11,7 @@ their border rows and columns, on which both carry the same vertices and values:
     ts = tiles.TileSet("dem.tts")
     window = ts.read((0, 4096), (8192, 12288), level=0)   # reads only the tiles it needs
 
-`encode_files` encodes a folder of images, one task a file.
+`encode_files` (`codec.tiles.batch`) encodes a folder of whole images, one task a file.
 """
 import os
 
@@ -20,6 +20,7 @@ import numpy as np
 from .. import decoder
 from ..format import TriFormatError
 from ..options import TileOptions
+from .batch import encode_files
 from .encode import Targets, encode_edge, encode_tile, make_targets, new_layout, plan
 from .layout import Layout, parse_header
 from .sources import ArraySource, NpySource, Source, TiffSource, ZarrSource, as_source
@@ -111,26 +112,6 @@ def _write(layout, pieces, out, progress=None):
     out.seek(start)
     out.write(layout.pack_header(offsets))
     out.seek(end)
-
-
-def encode_files(paths, out_dir, *, scheduler=None, **options):
-    """Encode image files (any `codec.io` reads) to ``out_dir/<name>.tri``, one task a
-    file; ``options`` are `codec.EncodeOptions`' fields, checked before any task runs, and
-    each task takes them as that one object. Returns the output paths, in order."""
-    from ..options import EncodeOptions
-    from .cluster import client_for, encode_file
-    options = EncodeOptions.of(None, **options)
-    paths = [os.fspath(p) for p in paths]
-    os.makedirs(out_dir, exist_ok=True)
-    outs = [os.path.join(out_dir, os.path.splitext(os.path.basename(p))[0] + ".tri")
-            for p in paths]
-    if len(set(outs)) < len(outs):
-        raise ValueError("two inputs would be written to the same .tri name")
-    if scheduler is None:
-        return [encode_file(p, o, options) for p, o in zip(paths, outs)]
-    with client_for(scheduler) as client:
-        return client.gather(client.map(encode_file, paths, outs, options=options,
-                                        pure=False))
 
 
 def _describe(width, height, channels, dtype):
