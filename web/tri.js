@@ -441,17 +441,17 @@ function floorDiv(n, d) {
 
 /**
  * The plane value floor((2 (z0 w0 + z1 w1 + z2 w2) + D) / (2 D)) of section 9, as the
- * quotient q and remainder r over den = 2D; returns q and leaves r in planeRem.
+ * quotient q and remainder r over den = 2D: q and r into qr[0] and qr[1], q returned.
  * `zmax` bounds |z|; the weights are those of a point in the closed triangle (w >= 0,
  * sum D), so the numerator is below (2 zmax + 1) D.
  */
-let planeRem = 0;
-function planeValue(z0, z1, z2, w0, w1, w2, D, zmax) {
+function planeValue(z0, z1, z2, w0, w1, w2, D, zmax, qr) {
   const den = 2 * D;
   if ((2 * zmax + 1) * D < 2 ** 53) {
     const num = 2 * (z0 * w0 + z1 * w1 + z2 * w2) + D;
     const q = floorDiv(num, den);
-    planeRem = num - q * den;
+    qr[0] = q;
+    qr[1] = num - q * den;
     return q;
   }
   stats.planeBig++;
@@ -461,8 +461,9 @@ function planeValue(z0, z1, z2, w0, w1, w2, D, zmax) {
   let q = num / bd;
   let r = num - q * bd;
   if (r < 0n) { q -= 1n; r += bd; }
-  planeRem = Number(r);
-  return Number(q);
+  qr[0] = Number(q);
+  qr[1] = Number(r);
+  return qr[0];
 }
 
 // ---------------------------------------------------------------------------------------
@@ -504,6 +505,7 @@ const CELL_SHIFT = 4;
 
 class Mesh {
   constructor(pts, width, height, cap = 64) {
+    this.qr = new Float64Array(2);  // planeValue's quotient and remainder
     this.pts = pts;
     this.tri = new Int32Array(3 * cap);
     this.half = new Int32Array(3 * cap);
@@ -620,7 +622,7 @@ class Mesh {
     for (let k = 0; k < C; k++) {
       const z0 = pv[a * C + k], z1 = pv[b * C + k], z2 = pv[c * C + k];
       const zmax = Math.max(Math.abs(z0), Math.abs(z1), Math.abs(z2));
-      out[k] = planeValue(z0, z1, z2, w0, w1, w2, D, zmax);
+      out[k] = planeValue(z0, z1, z2, w0, w1, w2, D, zmax, this.qr);
     }
     return true;
   }
@@ -711,18 +713,18 @@ class Mesh {
 
   /**
    * Draw the picture of coded size W x H at TW x TH (`view`), band by band: output rows
-   * [y0, y0 + rows) into `out` (row y0 first, channels interleaved), then `done(y0,
-   * rows)`, for y0 = 0, rows, 2 rows... A triangle is set up once for each band it
-   * crosses, found through a list of the triangles by first band.
+   * [y0, y0 + rows) into `drawing.out` (row y0 first, channels interleaved), then
+   * `done(y0, rows)`, for y0 = 0, rows, 2 rows... A triangle is set up once for each band
+   * it crosses, found through a list of the triangles by first band.
    */
-  draw(out, view, rows, done) {
+  draw(drawing, view, rows, done) {
     const tri = this.tri, px = this.pts.x, py = this.pts.y, pv = this.pts.v, C = this.pts.C;
     const { H, TH } = view, coded = view.W === view.TW && H === TH;
     const nTri = this.nTri, nBands = Math.ceil(TH / rows);
     if (nBands === 1 && coded) {  // the whole picture at once (8-bit samples): no lists
       for (let t = 0; t < nTri; t++) {
         const a = tri[3 * t], b = tri[3 * t + 1], c = tri[3 * t + 2];
-        drawTriangle(out, view.W, H, C, 0, TH, px[a], py[a], px[b], py[b], px[c], py[c], pv, a * C, b * C, c * C);
+        drawTriangle(drawing, view.W, H, C, 0, TH, px[a], py[a], px[b], py[b], px[c], py[c], pv, a * C, b * C, c * C);
       }
       done(0, TH);
       return;
@@ -748,8 +750,8 @@ class Mesh {
       for (let i = first[k]; i < first[k + 1]; i++) active[nActive++] = byBand[i];
       for (let i = 0; i < nActive; i++) {
         const t = active[i], a = tri[3 * t], b = tri[3 * t + 1], c = tri[3 * t + 2];
-        if (coded) drawTriangle(out, view.W, H, C, y0, y1, px[a], py[a], px[b], py[b], px[c], py[c], pv, a * C, b * C, c * C);
-        else drawTriangleAt(out, view, C, y0, y1, px[a], py[a], px[b], py[b], px[c], py[c], pv, a * C, b * C, c * C);
+        if (coded) drawTriangle(drawing, view.W, H, C, y0, y1, px[a], py[a], px[b], py[b], px[c], py[c], pv, a * C, b * C, c * C);
+        else drawTriangleAt(drawing, view, C, y0, y1, px[a], py[a], px[b], py[b], px[c], py[c], pv, a * C, b * C, c * C);
       }
       done(y0, y1 - y0);
     }
@@ -787,25 +789,26 @@ function lastRowAt(y, H, TH) {
 // edges they meet at the middle vertex, on whose row both give the same bound. Each
 // edge is walked down from its upper end, where its crossing is exact, by integer steps.
 
-// lo edges at 0 and 4, hi edges at 8 and 12, in row order; per edge: x and y of its upper
-// end, the per-row step of its crossing (whole part), then srem * 65536 + m
-const SIDES = new Float64Array(16);
+// A triangle's sides (`Drawing.sides`): lo edges at 0 and 4, hi edges at 8 and 12, in row
+// order; per edge: x and y of its upper end, the per-row step of its crossing (whole
+// part), then srem * 65536 + m.
 
-/** Record edge u -> v (not horizontal) on its side; returns the side's new count. */
-function addEdge(base, count, ux, uy, vx, vy) {
+/** Record edge u -> v (not horizontal) on its side in `sides`; returns the side's new
+ * count. */
+function addEdge(sides, base, count, ux, uy, vx, vy) {
   const dy = vy - uy, m = Math.abs(dy), s = dy > 0 ? vx - ux : ux - vx;
   const step = floorDiv(s, m);
   const top = dy > 0 ? 0 : 1;  // which end is upper
   let k = base + 4 * count;
   const ey = top === 0 ? uy : vy;
-  if (count === 1 && ey < SIDES[base + 1]) {
-    for (let i = 0; i < 4; i++) SIDES[base + 4 + i] = SIDES[base + i];
+  if (count === 1 && ey < sides[base + 1]) {
+    for (let i = 0; i < 4; i++) sides[base + 4 + i] = sides[base + i];
     k = base;
   }
-  SIDES[k] = top === 0 ? ux : vx;
-  SIDES[k + 1] = ey;
-  SIDES[k + 2] = step;
-  SIDES[k + 3] = (s - step * m) * 65536 + m;  // srem < m <= 16383: both fit, exactly
+  sides[k] = top === 0 ? ux : vx;
+  sides[k + 1] = ey;
+  sides[k + 2] = step;
+  sides[k + 3] = (s - step * m) * 65536 + m;  // srem < m <= 16383: both fit, exactly
   return count + 1;
 }
 
@@ -813,19 +816,32 @@ function addEdge(base, count, ux, uy, vx, vy) {
 // beyond the picture itself. At least a line of 16384 pixels of 4 channels.
 const BAND_SAMPLES = 2 ** 20;
 
-const COEF = new Float64Array(5 * 4);  // per channel: a, b, k (numerator a x + b y + k), dq, dr
+/**
+ * One draw of a picture: where its samples go and the scratch space of its triangles.
+ * `out` receives mul * value + add for each sample: (1, 0) for coded values, (step,
+ * offset) when 8-bit samples are written straight into the picture (a
+ * Uint8ClampedArray, whose stores clip); `plain`, for those 8-bit samples, is a plain
+ * Uint8Array view of the picture, whose stores skip the clamping, for the triangles
+ * whose samples all lie in 0..255 (else null).
+ */
+class Drawing {
+  constructor(out, mul = 1, add = 0, plain = null) {
+    this.out = out;
+    this.mul = mul;
+    this.add = add;
+    this.plain = plain;
+    this.coef = new Float64Array(5 * 4);  // per channel: a, b, k (numerator a x + b y + k), dq, dr
+    this.sides = new Float64Array(16);  // the coded size's edges (addEdge)
+    this.edges = new Float64Array(16);  // a target size's edges (sideEdge)
+    this.plane = new Float64Array(9 * 4);  // a target size's planes (planeAt)
+    this.qr = new Float64Array(2);  // planeValue's and planeAt's quotient and remainder
+  }
+}
 
-// Drawing stores mul * value + add: (1, 0) for coded values, (step, offset) when 8-bit
-// samples are written straight into the picture (a Uint8ClampedArray, whose stores clip).
-let DRAW_MUL = 1, DRAW_ADD = 0;
-// and, for those 8-bit samples, a plain Uint8Array view of the picture: its stores skip
-// the clamping, for the triangles whose samples all lie in 0..255
-let DRAW_PLAIN = null;
-
-/** The rows of triangle (x0, y0), (x1, y1), (x2, y2) within rows [r0, r1), into `out`
- * from row r0 on. */
-function drawTriangle(out, W, H, C, r0, r1, x0, y0, x1, y1, x2, y2, pv, i0, i1, i2) {
-  const mul = DRAW_MUL, add = DRAW_ADD;
+/** The rows of triangle (x0, y0), (x1, y1), (x2, y2) within rows [r0, r1), into
+ * `drawing`'s picture from row r0 on. */
+function drawTriangle(drawing, W, H, C, r0, r1, x0, y0, x1, y1, x2, y2, pv, i0, i1, i2) {
+  const { out, mul, add, coef, sides } = drawing;
   const ytop = Math.min(y0, y1, y2), ybot = Math.max(y0, y1, y2);
   const yfrom = Math.max(ytop, r0), yto = Math.min(ybot, r1 - 1);
   if (yfrom > yto) return;
@@ -840,8 +856,8 @@ function drawTriangle(out, W, H, C, r0, r1, x0, y0, x1, y1, x2, y2, pv, i0, i1, 
     if (vy === uy) {  // a horizontal edge lies on the top or bottom row: is it excluded?
       const excluded = (vx - ux > 0) !== (uy < lastRow);
       if (uy === ytop) skipTop = excluded; else skipBot = excluded;
-    } else if (vy < uy) nLo = addEdge(0, nLo, ux, uy, vx, vy);
-    else nHi = addEdge(8, nHi, ux, uy, vx, vy);
+    } else if (vy < uy) nLo = addEdge(sides, 0, nLo, ux, uy, vx, vy);
+    else nHi = addEdge(sides, 8, nHi, ux, uy, vx, vy);
   }
   let zmax = 0, zlo = Infinity, zhi = -Infinity;
   for (let c = 0; c < C; c++) {
@@ -854,9 +870,9 @@ function drawTriangle(out, W, H, C, r0, r1, x0, y0, x1, y1, x2, y2, pv, i0, i1, 
     const b = 2 * (z0 * (x2 - x1) + z1 * (x0 - x2) + z2 * (x1 - x0));
     const w0 = x1 * (y2 - y1) - y1 * (x2 - x1), w1 = x2 * (y0 - y2) - y2 * (x0 - x2);
     const dq = floorDiv(a, den);
-    COEF[5 * c] = a; COEF[5 * c + 1] = b;
-    COEF[5 * c + 2] = 2 * (z0 * w0 + z1 * w1 + z2 * (D - w0 - w1)) + D;
-    COEF[5 * c + 3] = dq; COEF[5 * c + 4] = a - dq * den;
+    coef[5 * c] = a; coef[5 * c + 1] = b;
+    coef[5 * c + 2] = 2 * (z0 * w0 + z1 * w1 + z2 * (D - w0 - w1)) + D;
+    coef[5 * c + 3] = dq; coef[5 * c + 4] = a - dq * den;
   }
   // |a x|, |b y|, |k| < 2^33 zmax: the linear form is exact in binary64 below zmax = 2^20
   const linear = zmax < 2 ** 20;
@@ -865,8 +881,8 @@ function drawTriangle(out, W, H, C, r0, r1, x0, y0, x1, y1, x2, y2, pv, i0, i1, 
   const intSteps = mul === Math.floor(mul) && add === Math.floor(add) &&
     (2 * zmax + 2) * Math.abs(mul) + Math.abs(add) < 2 ** 31;
   // the plane values lie between the vertices' (floor(P + 1/2) of a mean of integers)
-  const plain = DRAW_PLAIN !== null && zlo * mul + add >= 0 && zhi * mul + add <= 255 ? DRAW_PLAIN : null;
-  const S = SIDES;
+  const plain = drawing.plain !== null && zlo * mul + add >= 0 && zhi * mul + add <= 255 ? drawing.plain : null;
+  const S = sides;
   // the current lo and hi edges: crossing lx + lr / lm, per-row step lst + lsr / lm,
   // started at row yfrom (or at the second edge's upper end)
   const loSwitch = nLo === 2 ? S[5] : -1, hiSwitch = nHi === 2 ? S[13] : -1;
@@ -897,14 +913,14 @@ function drawTriangle(out, W, H, C, r0, r1, x0, y0, x1, y1, x2, y2, pv, i0, i1, 
     for (let c = 0; c < C; c++) {
       let q, r;
       if (linear) {
-        const num = COEF[5 * c] * lo + COEF[5 * c + 1] * y + COEF[5 * c + 2];
+        const num = coef[5 * c] * lo + coef[5 * c + 1] * y + coef[5 * c + 2];
         q = Math.floor(num / den);
         r = num - q * den;
         if (r < 0) { q--; r += den; } else if (r >= den) { q++; r -= den; }
       } else {
         const w0 = orient(x1, y1, x2, y2, lo, y), w1 = orient(x2, y2, x0, y0, lo, y);
-        q = planeValue(pv[i0 + c], pv[i1 + c], pv[i2 + c], w0, w1, D - w0 - w1, D, zmax);
-        r = planeRem;
+        q = planeValue(pv[i0 + c], pv[i1 + c], pv[i2 + c], w0, w1, D - w0 - w1, D, zmax, drawing.qr);
+        r = drawing.qr[1];
       }
       // Stepping in int32 (r + dr < 2 den < 2^30), branch-free (the carry is a coin
       // toss for the CPU's predictor): t = r + dr - den, no carry when t < 0 (b = -1).
@@ -912,11 +928,11 @@ function drawTriangle(out, W, H, C, r0, r1, x0, y0, x1, y1, x2, y2, pv, i0, i1, 
       // samples of the triangle lie between its vertices'); a wrapping step past the
       // row's end does no harm.
       r |= 0;
-      const dn = den | 0, drn = (COEF[5 * c + 4] - den) | 0;
+      const dn = den | 0, drn = (coef[5 * c + 4] - den) | 0;
       const end = rowBase + hi * C + c;
       if (intSteps) {
         let v = (q * mul + add) | 0;
-        const vstep = (COEF[5 * c + 3] + 1) * mul | 0, m = mul | 0;
+        const vstep = (coef[5 * c + 3] + 1) * mul | 0, m = mul | 0;
         if (plain !== null) {  // the same steps, a store site of its own array type
           for (let i = rowBase + lo * C + c; i <= end; i += C) {
             plain[i] = v;
@@ -936,7 +952,7 @@ function drawTriangle(out, W, H, C, r0, r1, x0, y0, x1, y1, x2, y2, pv, i0, i1, 
         }
       } else {
         q |= 0;
-        const dq1 = (COEF[5 * c + 3] + 1) | 0;
+        const dq1 = (coef[5 * c + 3] + 1) | 0;
         for (let i = rowBase + lo * C + c; i <= end; i += C) {
           out[i] = q * mul + add;
           const t = (r + drn) | 0;
@@ -949,77 +965,78 @@ function drawTriangle(out, W, H, C, r0, r1, x0, y0, x1, y1, x2, y2, pv, i0, i1, 
   }
 }
 
-// Edges of a triangle at a target size, by side (lo at 0 and 4, hi at 8 and 12, in row
-// order): the upper end's x and y, then the lower end's minus the upper end's.
-const EDGES = new Float64Array(16);
+// Edges of a triangle at a target size (`Drawing.edges`), by side (lo at 0 and 4, hi at 8
+// and 12, in row order): the upper end's x and y, then the lower end's minus the upper
+// end's.
 
-function sideEdge(base, count, ax, ay, bx, by) {  // a the upper end
+function sideEdge(edges, base, count, ax, ay, bx, by) {  // a the upper end
   let k = base + 4 * count;
-  if (count === 1 && ay < EDGES[base + 1]) {
-    for (let i = 0; i < 4; i++) EDGES[base + 4 + i] = EDGES[base + i];
+  if (count === 1 && ay < edges[base + 1]) {
+    for (let i = 0; i < 4; i++) edges[base + 4 + i] = edges[base + i];
     k = base;
   }
-  EDGES[k] = ax; EDGES[k + 1] = ay; EDGES[k + 2] = bx - ax; EDGES[k + 3] = by - ay;
+  edges[k] = ax; edges[k + 1] = ay; edges[k + 2] = bx - ax; edges[k + 3] = by - ay;
   return count + 1;
 }
 
 /**
- * The edge at EDGES[k] crosses sample row ny at nx = c + f, 0 <= f < 1 (in units of
- * 1/dx): returns c and sets CROSS_EXACT to f == 0. Every product stays below 2^49.
+ * The edge at edges[k] crosses sample row ny at nx = c + f, 0 <= f < 1 (in units of
+ * 1/dx). Returns the bound of the row's inner samples it gives (section 9's ownership):
+ * for a lo edge (inside right of it) c if f == 0 and c != lastNx, else c + 1; for a hi
+ * edge (inside left of it) c - 1 if f == 0 and c != lastNx, else c. Every product stays
+ * below 2^49.
  */
-let CROSS_EXACT = false;
-function crossing(k, ny, dx, dy) {
-  const den = EDGES[k + 3] * dy;                    // < 2^31
-  const num = EDGES[k + 2] * (ny - EDGES[k + 1] * dy);  // < 2^45
+function crossing(edges, k, ny, dx, dy, lastNx, hiEdge) {
+  const den = edges[k + 3] * dy;                    // < 2^31
+  const num = edges[k + 2] * (ny - edges[k + 1] * dy);  // < 2^45
   const q = floorDiv(num, den), g = dx * (num - q * den);  // < 2^48
   const q2 = floorDiv(g, den);
-  CROSS_EXACT = g === q2 * den;
-  return dx * (EDGES[k] + q) + q2;
+  const c = dx * (edges[k] + q) + q2;
+  return (g === q2 * den && c !== lastNx ? c : c + 1) - hiEdge;
 }
 
-// Per channel at a target size: A, B, N0 (the plane's numerator N = A (x - x0) + B (y -
-// y0) + N0), qa, ra, qb, rb (A = qa dx + ra, B = qb dy + rb), and the step of the value
-// along a row, dV + dR / (2 D dx) a sample.
-const PLANE = new Float64Array(9 * 4);
-let VALUE = 0, REM = 0;  // planeAt's answer: the value and its remainder over 2 D dx
+// Per channel at a target size (`Drawing.plane`): A, B, N0 (the plane's numerator N =
+// A (x - x0) + B (y - y0) + N0), qa, ra, qb, rb (A = qa dx + ra, B = qb dy + rb), and the
+// step of the value along a row, dV + dR / (2 D dx) a sample.
 
 /**
  * The value at sample (nx / dx, ny / dy) of channel c's plane, floor(T / 2D) by the floor
- * split of section 9, into VALUE, with REM the remainder of floor(dx N(p)) over 2 D dx
+ * split of section 9, into qr[0], with qr[1] the remainder of floor(dx N(p)) over 2 D dx
  * (what stepping along the row needs). Binary64 when zmax < 2^19 (every term below 2^53),
  * BigInt otherwise.
  */
-function planeAt(c, nx, ny, dx, dy, x0, y0, D, small) {
+function planeAt(plane, qr, c, nx, ny, dx, dy, x0, y0, D, small) {
   const k = 9 * c;
   const xi = Math.floor(nx / dx), fx = nx - xi * dx, yi = Math.floor(ny / dy), fy = ny - yi * dy;
-  const qa = PLANE[k + 3], ra = PLANE[k + 4], qb = PLANE[k + 5], rb = PLANE[k + 6];
+  const qa = plane[k + 3], ra = plane[k + 4], qb = plane[k + 5], rb = plane[k + 6];
   if (small) {
-    const I = PLANE[k] * (xi - x0) + PLANE[k + 1] * (yi - y0) + PLANE[k + 2] + qa * fx + qb * fy;
+    const I = plane[k] * (xi - x0) + plane[k + 1] * (yi - y0) + plane[k + 2] + qa * fx + qb * fy;
     const ax = ra * fx, by = rb * fy;
     const fa = Math.floor(ax / dx), fb = Math.floor(by / dy);
     const carry = (ax - fa * dx) * dy + (by - fb * dy) * dx >= dx * dy ? 1 : 0;
-    VALUE = floorDiv(I + fa + fb + carry, 2 * D);
-    REM = dx * (I - 2 * D * VALUE) + ax + Math.floor((dx * by) / dy);
+    const v = floorDiv(I + fa + fb + carry, 2 * D);
+    qr[0] = v;
+    qr[1] = dx * (I - 2 * D * v) + ax + Math.floor((dx * by) / dy);
     return;
   }
   stats.planeBig++;
   const B = BigInt, bdx = B(dx), bdy = B(dy);
-  const N0 = (2n * B(PLANE[k + 2]) + 1n) * B(D);  // PLANE[k + 2] holds z0 here
-  const I = B(PLANE[k]) * B(xi - x0) + B(PLANE[k + 1]) * B(yi - y0) + N0 + B(qa) * B(fx) + B(qb) * B(fy);
+  const N0 = (2n * B(plane[k + 2]) + 1n) * B(D);  // plane[k + 2] holds z0 here
+  const I = B(plane[k]) * B(xi - x0) + B(plane[k + 1]) * B(yi - y0) + N0 + B(qa) * B(fx) + B(qb) * B(fy);
   const ax = B(ra) * B(fx), by = B(rb) * B(fy);
   const fa = ax / bdx, fb = by / bdy;  // non-negative: truncation is floor
   const carry = (ax - fa * bdx) * bdy + (by - fb * bdy) * bdx >= bdx * bdy ? 1n : 0n;
   const T = I + fa + fb + carry, d2 = 2n * B(D);
   let v = T / d2;
   if (v * d2 > T) v -= 1n;
-  VALUE = Number(v);
-  REM = Number(bdx * (I - d2 * v) + ax + (bdx * by) / bdy);
+  qr[0] = Number(v);
+  qr[1] = Number(bdx * (I - d2 * v) + ax + (bdx * by) / bdy);
 }
 
 /** Triangle (x0, y0), (x1, y1), (x2, y2) drawn at the view's target size, output rows
- * [r0, r1) into `out` from row r0 on. */
-function drawTriangleAt(out, view, C, r0, r1, x0, y0, x1, y1, x2, y2, pv, i0, i1, i2) {
-  const mul = DRAW_MUL, add = DRAW_ADD;
+ * [r0, r1) into `drawing`'s picture from row r0 on. */
+function drawTriangleAt(drawing, view, C, r0, r1, x0, y0, x1, y1, x2, y2, pv, i0, i1, i2) {
+  const { out, mul, add, edges, plane, qr } = drawing;
   const { W, H, TW, TH } = view, dx = 2 * TW, dy = 2 * TH;
   const ytop = Math.min(y0, y1, y2), ybot = Math.max(y0, y1, y2);
   const yfrom = Math.max(firstRowAt(ytop, H, TH), r0), yto = Math.min(lastRowAt(ybot, H, TH), r1 - 1);
@@ -1033,8 +1050,8 @@ function drawTriangleAt(out, view, C, r0, r1, x0, y0, x1, y1, x2, y2, pv, i0, i1
     if (vy === uy) {  // on the top or bottom row: in or out there, all of it
       const excluded = (vx - ux > 0) !== (uy < H - 1);
       if (uy === ytop) skipTop = excluded; else skipBot = excluded;
-    } else if (vy < uy) nLo = sideEdge(0, nLo, vx, vy, ux, uy);
-    else nHi = sideEdge(8, nHi, ux, uy, vx, vy);
+    } else if (vy < uy) nLo = sideEdge(edges, 0, nLo, vx, vy, ux, uy);
+    else nHi = sideEdge(edges, 8, nHi, ux, uy, vx, vy);
   }
   let zmax = 0;
   for (let c = 0; c < C; c++) {
@@ -1047,18 +1064,18 @@ function drawTriangleAt(out, view, C, r0, r1, x0, y0, x1, y1, x2, y2, pv, i0, i1
     const z0 = pv[i0 + c], z1 = pv[i1 + c], z2 = pv[i2 + c], k = 9 * c;
     const A = 2 * (z0 * (y1 - y2) + z1 * (y2 - y0) + z2 * (y0 - y1));  // < 2^47: exact
     const Bc = 2 * (z0 * (x2 - x1) + z1 * (x0 - x2) + z2 * (x1 - x0));
-    PLANE[k] = A; PLANE[k + 1] = Bc;
+    plane[k] = A; plane[k + 1] = Bc;
     // N at v0, (2 z0 + 1) D, is below 2^49 when small; else planeAt rebuilds it from z0
-    PLANE[k + 2] = small ? (2 * z0 + 1) * D : z0;
-    PLANE[k + 3] = floorDiv(A, dx); PLANE[k + 4] = A - PLANE[k + 3] * dx;
-    PLANE[k + 5] = floorDiv(Bc, dy); PLANE[k + 6] = Bc - PLANE[k + 5] * dy;
+    plane[k + 2] = small ? (2 * z0 + 1) * D : z0;
+    plane[k + 3] = floorDiv(A, dx); plane[k + 4] = A - plane[k + 3] * dx;
+    plane[k + 5] = floorDiv(Bc, dy); plane[k + 6] = Bc - plane[k + 5] * dy;
     if (small) {  // per sample A 2W / (2 D dx), A 2W below 2^50
-      PLANE[k + 7] = floorDiv(A * 2 * W, den); PLANE[k + 8] = A * 2 * W - PLANE[k + 7] * den;
+      plane[k + 7] = floorDiv(A * 2 * W, den); plane[k + 8] = A * 2 * W - plane[k + 7] * den;
     } else {
       const step = BigInt(A) * BigInt(2 * W), bden = BigInt(den);
       let q = step / bden;
       if (q * bden > step) q -= 1n;
-      PLANE[k + 7] = Number(q); PLANE[k + 8] = Number(step - q * bden);
+      plane[k + 7] = Number(q); plane[k + 8] = Number(step - q * bden);
     }
   }
   // the output columns whose samples are not clamped: nx from 0 up to (W - 1) dx
@@ -1068,27 +1085,25 @@ function drawTriangleAt(out, view, C, r0, r1, x0, y0, x1, y1, x2, y2, pv, i0, i1
     const ny = sampleAt(Y, H, TH);
     if ((skipTop && ny === ytop * dy) || (skipBot && ny === ybot * dy)) continue;
     // the lo and hi edges of this row: the first of a side's two above its middle vertex
-    const lk = nLo === 2 && ny >= EDGES[5] * dy ? 4 : 0, hk = nHi === 2 && ny >= EDGES[13] * dy ? 12 : 8;
-    let c = crossing(lk, ny, dx, dy);  // inside right of it; on it unless px = W - 1
-    const nxLo = CROSS_EXACT && c !== lastNx ? c : c + 1;
-    c = crossing(hk, ny, dx, dy);      // inside left of it; on it only at px = W - 1
-    const nxHi = CROSS_EXACT && c !== lastNx ? c - 1 : c;
+    const lk = nLo === 2 && ny >= edges[5] * dy ? 4 : 0, hk = nHi === 2 && ny >= edges[13] * dy ? 12 : 8;
+    const nxLo = crossing(edges, lk, ny, dx, dy, lastNx, 0);
+    const nxHi = crossing(edges, hk, ny, dx, dy, lastNx, 1);
     const lo = nxLo <= 0 ? 0 : Math.max(0, Math.ceil((nxLo - W + TW) / (2 * W)));
     const hi = nxHi >= lastNx ? TW - 1 : Math.min(TW - 1, Math.floor((nxHi - W + TW) / (2 * W)));
     if (lo > hi) continue;
     const rowBase = (Y - r0) * TW * C;
     for (let ch = 0; ch < C; ch++) {
-      const k = 9 * ch, dV = PLANE[k + 7], dR = PLANE[k + 8];
+      const k = 9 * ch, dV = plane[k + 7], dR = plane[k + 8];
       let X = lo, i = rowBase + lo * C + ch;
       if (X < firstX) {  // samples clamped to the left border: one value
-        planeAt(ch, 0, ny, dx, dy, x0, y0, D, small);
-        const v = VALUE * mul + add;
+        planeAt(plane, qr, ch, 0, ny, dx, dy, x0, y0, D, small);
+        const v = qr[0] * mul + add;
         for (const end = Math.min(hi, firstX - 1); X <= end; X++, i += C) out[i] = v;
       }
       const end = Math.min(hi, lastX);
       if (X <= end) {
-        planeAt(ch, sampleAt(X, W, TW), ny, dx, dy, x0, y0, D, small);
-        let v = VALUE, r = REM;
+        planeAt(plane, qr, ch, sampleAt(X, W, TW), ny, dx, dy, x0, y0, D, small);
+        let v = qr[0], r = qr[1];
         for (; X <= end; X++, i += C) {
           out[i] = v * mul + add;
           v += dV; r += dR;
@@ -1096,8 +1111,8 @@ function drawTriangleAt(out, view, C, r0, r1, x0, y0, x1, y1, x2, y2, pv, i0, i1
         }
       }
       if (X <= hi) {  // samples clamped to the right border
-        planeAt(ch, lastNx, ny, dx, dy, x0, y0, D, small);
-        const v = VALUE * mul + add;
+        planeAt(plane, qr, ch, lastNx, ny, dx, dy, x0, y0, D, small);
+        const v = qr[0] * mul + add;
         for (; X <= hi; X++, i += C) out[i] = v;
       }
     }
@@ -1158,7 +1173,8 @@ class Line {
 
   /** The picture at the view's size: the values along the line once (a sample per
    * output column, or row, of a column image), then every output row band by band. */
-  draw(out, view, rows, done) {
+  draw(drawing, view, rows, done) {
+    const { out, mul, add } = drawing;
     const C = this.pts.C, pv = this.pts.v, order = this.order, axis = this.axis;
     const { TW, TH } = view, side = axis ? view.H : view.W, n = axis ? TH : TW, d = 2 * n;
     const line = new Float64Array(n * C);
@@ -1177,7 +1193,7 @@ class Line {
       for (let Y = y0, i = 0; Y < y1; Y++) {
         for (let X = 0; X < TW; X++) {
           const k = (axis ? Y : X) * C;
-          for (let c = 0; c < C; c++) out[i++] = line[k + c] * DRAW_MUL + DRAW_ADD;
+          for (let c = 0; c < C; c++) out[i++] = line[k + c] * mul + add;
         }
       }
       done(y0, y1 - y0);
@@ -1609,15 +1625,11 @@ export class TriDecoder {
     const rows = direct ? view.TH : Math.max(1, Math.floor(BAND_SAMPLES / (TW * C)));
     const bandSize = Math.min(view.TH, rows) * TW * C;
     if (!direct && !(this.band && this.band.length >= bandSize)) this.band = new Int32Array(bandSize);
-    const target = direct ? pixels : this.band;
     const done = direct ? () => {} : (y0, n) => toSamples(h, this.band, n * TW, pixels, y0 * TW * C);
-    [DRAW_MUL, DRAW_ADD] = direct ? [h.step, h.offset] : [1, 0];
-    DRAW_PLAIN = direct && h.step > 0 ? new Uint8Array(pixels.buffer) : null;
-    try {
-      mesh.draw(target, view, rows, done);
-    } finally {
-      DRAW_MUL = 1; DRAW_ADD = 0; DRAW_PLAIN = null;
-    }
+    const drawing = direct
+      ? new Drawing(pixels, h.step, h.offset, h.step > 0 ? new Uint8Array(pixels.buffer) : null)
+      : new Drawing(this.band);
+    mesh.draw(drawing, view, rows, done);
     if (h.voids) applyVoids(h, h.voids, pixels, TW, view.TH);
     return {
       width: TW, height: view.TH, codedWidth: h.width, codedHeight: h.height,
