@@ -98,6 +98,24 @@ def test_layer_json_lists_the_levels_tiles(layer):
 
 # ---- meshes ------------------------------------------------------------------------------
 
+def _drawn_linearly(xy, heights, triangles, t):
+    """A mesh's heights at the grid points ``(0..t)^2`` (row 0 north), each the plane of
+    the triangle it lies in: what a globe draws (no rounding to the .tri's step)."""
+    out = np.full((t + 1, t + 1), np.nan)
+    gy, gx = np.mgrid[0:t + 1, 0:t + 1]
+    for tri in triangles:
+        (x0, y0), (x1, y1), (x2, y2) = xy[tri]
+        det = (y1 - y2) * (x0 - x2) + (x2 - x1) * (y0 - y2)
+        a = ((y1 - y2) * (gx - x2) + (x2 - x1) * (gy - y2)) / det
+        b = ((y2 - y0) * (gx - x2) + (x0 - x2) * (gy - y2)) / det
+        c = 1 - a - b
+        inside = (a >= -1e-9) & (b >= -1e-9) & (c >= -1e-9)
+        h = a * heights[tri[0]] + b * heights[tri[1]] + c * heights[tri[2]]
+        out[inside] = h[inside]
+    assert not np.isnan(out).any()
+    return out
+
+
 def test_every_tile_is_within_its_levels_bound_and_the_terrain_is_the_same_mesh(layer):
     grid, out = layer
     bounds = json.loads((out / "layer.json").read_text())["tri"]["maxError"]
@@ -119,6 +137,14 @@ def test_every_tile_is_within_its_levels_bound_and_the_terrain_is_the_same_mesh(
             assert sorted(which) == list(range(len(points)))
             coords = np.array(tile.getVerticesCoordinates())
             np.testing.assert_allclose(coords[:, 2], values[which, 0], atol=1e-3)
+            # drawn linearly, as a globe draws them: the .tri's vertices, and the
+            # .terrain's where quantized-mesh puts them (u, v rounded to 1/32767)
+            tri_mesh = _drawn_linearly(points.astype(float), values[:, 0], triangles, t)
+            assert np.abs(tri_mesh - heights).max() <= bounds[z]
+            placed = np.column_stack([u * t / 32767, t - v * t / 32767])
+            faces_qm = np.array(tile.indices).reshape(-1, 3)
+            qm_mesh = _drawn_linearly(placed, coords[:, 2], faces_qm, t)
+            assert np.abs(qm_mesh - heights).max() <= bounds[z]
             faces = which[np.array(tile.indices).reshape(-1, 3)]
             assert {frozenset(f) for f in faces} == {frozenset(f) for f in triangles}
             # counter-clockwise seen from above (Cesium culls back faces)

@@ -216,3 +216,14 @@ def grid_normals(grid, px, py, lons, lats, spacing):
     north = np.column_stack([-sin_phi * np.cos(lam), -sin_phi * np.sin(lam), cos_phi])
     normal = up - slope_east[:, None] * east - slope_north[:, None] * north
     return normal / np.linalg.norm(normal, axis=1, keepdims=True)
+
+
+def slope_bound(footprint, pixels, p):
+    """Metres per degree of longitude plus per degree of latitude that the surface
+    sampled from pyramid level ``p`` (``pixels``) rises at most: its bilinear slopes and
+    the taper's."""
+    fp = footprint
+    rise_x = np.abs(np.diff(pixels, axis=1)).max(initial=0.0) / (fp.dx * (1 << p))
+    rise_y = np.abs(np.diff(pixels, axis=0)).max(initial=0.0) / (fp.dy * (1 << p))
+    taper = np.abs(pixels).max() * math.pi / (2 * fp.taper)
+    return rise_x + rise_y + 2 * taper

@@ -15,6 +15,7 @@ mesh, ``z/x/y.terrain`` (quantized-mesh, gzip). The finest level ``Z`` is held t
 ``max_error`` and level ``z`` to ``max_error * coarsen ** (Z - z)``. A tile is one task, a
 plain function of its inputs: the serial loop and a Dask cluster give the same bytes.
 """
+import dataclasses
 import gzip
 import json
 import math
@@ -35,6 +36,7 @@ from .surface import DEFAULT_TILE
 
 MAX_ZOOM = 24  # about 2 cm between samples of 64-step tiles
 MAX_TILES = 1 << 20
+STEP_FRACTION = 2  # the .tri step is half a level's bound: fewest .tri bytes of 2, 4, 8
 
 
 class TerrainGrid:
@@ -114,6 +116,13 @@ class TerrainGrid:
         return _heights(self.footprint, self.patch(z, x, y, margin), z, x, y, self.tile,
                         margin)
 
+    def uv_shift(self, z):
+        """Metres a height of level ``z`` can move when quantized-mesh rounds a vertex to
+        its u, v (half of 1/32767 of the tile each way) on the level's steepest slopes."""
+        p = surface.pyramid_level(self.footprint, z, self.tile)
+        return geographic.tile_degrees(z) / (2 * QUANTIZED) * surface.slope_bound(
+            self.footprint, self._level(p), p)
+
 
 def _heights(footprint, patch, z, x, y, tile, margin):
     window, row0, col0, p = patch
@@ -130,25 +139,29 @@ def level_max_error(max_error, z, max_zoom, coarsen=2.0):
 @dataclass(frozen=True)
 class LevelCode:
     """How a level's tiles are coded: the .tri targets (shared by the level, so that
-    shared edges refine alike) and ``lattice``, the .terrain heights' step in .tri steps:
-    1 when a tile's heights span at most 32767 steps, which quantized-mesh then holds
-    exactly (the .tri target is then the level's bound), else the .tri target is
-    tightened so that rounding to the coarser lattice stays within the bound."""
+    shared edges refine alike) and ``lattice``, the .terrain heights' step in .tri steps
+    (1 when the level's heights span at most 32767 steps: quantized-mesh then holds every
+    .tri height exactly)."""
     targets: Targets
     lattice: int
 
 
-def level_code(bound, height_range):
+def level_code(bound, height_range, shift=0.0):
+    """The `LevelCode` whose meshes, drawn linearly as a globe draws them, are within
+    ``bound`` of the level's grid: the .tri step is ``bound / STEP_FRACTION`` and the
+    decoded picture (the mesh rounded to the step) is held to ``bound`` less half a step
+    (the rounding), half a lattice step past one (the .terrain's coarser heights) and
+    ``shift`` (metres the .terrain's u, v rounding can move a height)."""
     lo, hi = height_range
-    error, lattice = bound, 1
-    for _ in range(64):  # the lattice grows as the target tightens: a few rounds settle it
-        lattice = max(1, math.ceil(((hi - lo) / error + 2) / QUANTIZED))
-        tighter = bound if lattice == 1 else bound / (1 + lattice / 2)
-        if tighter == error:
-            break
-        error = tighter
-    targets = make_targets(np.float32, 1, [height_range], TileOptions(max_error=error))
-    return LevelCode(targets, lattice)
+    step = bound / STEP_FRACTION
+    lattice = max(1, math.ceil(((hi - lo) / step + 2) / QUANTIZED))
+    target = bound - lattice * step / 2 - shift
+    if not target > 0:
+        raise ValueError(f"a bound of {bound:g} m cannot be held: quantized-mesh's u, v "
+                         f"rounding alone moves heights by up to {shift:g} m on this DEM's "
+                         "slopes; give a larger max_error or a smaller max_zoom")
+    coded = make_targets(np.float32, 1, [height_range], TileOptions(max_error=step))
+    return LevelCode(dataclasses.replace(coded, max_error=target), lattice)
 
 
 def encode_terrain_tile(footprint, patch, z, x, y, tile, code, normals):
@@ -218,10 +231,12 @@ def write_terrain(dem, out_dir, *, max_error, tile=DEFAULT_TILE, max_zoom=None,
         dem, georef=georef, tile=tile, max_zoom=max_zoom)
     bounds = [level_max_error(options.max_error, z, grid.max_zoom, options.coarsen)
               for z in range(grid.max_zoom + 1)]
-    codes = [level_code(b, grid.height_range) for b in bounds]
+    codes = [level_code(b, grid.height_range, grid.uv_shift(z)) for z, b in enumerate(bounds)]
     parent = os.path.dirname(os.path.abspath(out_dir))
+    os.makedirs(parent, exist_ok=True)
     staging = tempfile.mkdtemp(prefix=f".{os.path.basename(out_dir)}.", dir=parent)
     try:
+        os.chmod(staging, 0o755)  # mkdtemp's 0700 would hide the layer from a web server
         _write_tiles(grid, codes, normals, scheduler, staging, progress)
         with open(os.path.join(staging, "layer.json"), "w") as f:
             json.dump(layer_json(grid, bounds, normals), f, indent=1)
