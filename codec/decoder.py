@@ -6,7 +6,7 @@ import numpy as np
 
 from . import entropy, voids
 from . import format as fmt
-from .format import TriFormatError
+from .format import TriFormatError, read_header  # noqa: F401  (read_header: until 18:45)
 from .mesh import ProgressiveMesh
 from .quantize import Quantizer
 from .raster import target_size
@@ -114,7 +114,7 @@ class Decoder:
             self._decode(stream, whole)
         finally:
             stream.release()  # so that the buffer can grow again
-        if whole and not self.complete and self.levels_done == len(lay.header.levels):
+        if whole and not self.complete and self.levels_done == len(lay.header.level_points):
             self._check_end(lay.stream_length)
             self.complete = True
         # a picture when records arrive, and once more when the file is known whole
@@ -145,7 +145,7 @@ class Decoder:
                                  "max_pixels to raise it)")
 
     def _wanted_levels(self):
-        n = len(self.header.levels)
+        n = len(self.header.level_points)
         return n if self.max_level is None else min(n, self.max_level + 1)
 
     def _decode(self, stream, whole):
@@ -154,11 +154,11 @@ class Decoder:
         while self.levels_done < self._wanted_levels():
             k = self.levels_done
             if self._correcting:
-                want = self._mesh.n - h.levels[k] - self._corrected
-                syntax = fmt.correction_syntax(h, k)
+                want = self._mesh.n - h.level_points[k] - self._corrected
+                syntax = entropy.correction_syntax(h, k)
             else:
-                want = h.levels[k] - self._pending.n
-                syntax = fmt.point_syntax(h, k)
+                want = h.level_points[k] - self._pending.n
+                syntax = entropy.point_syntax(h, k)
             # in batches: memory follows the records decoded, not the level table
             tokens, status = self._stream.records(stream, whole, min(want, BATCH), syntax)
             complete = len(tokens) - (status == entropy.BAD_UNARY)
@@ -177,9 +177,9 @@ class Decoder:
                                          "end)", "stream-length")
                 return
             if self._correcting:
-                if self._corrected == self._mesh.n - h.levels[k]:
+                if self._corrected == self._mesh.n - h.level_points[k]:
                     self._end_level()
-            elif self._pending.n == h.levels[k]:
+            elif self._pending.n == h.level_points[k]:
                 self._join(k)
 
     def _join(self, k):
@@ -194,7 +194,8 @@ class Decoder:
         self._taken = np.sort(np.concatenate([self._taken, xy[:, 1] * h.width + xy[:, 0]]))
         pending.clear()
         self._last_rank = -1
-        if h.corrections[k] and len(fmt.correction_syntax(h, k)) and self._mesh.n > h.levels[k]:
+        if h.corrections[k] and len(entropy.correction_syntax(h, k)) and \
+                self._mesh.n > h.level_points[k]:
             self._correcting, self._corrected = True, 0
         else:
             self._end_level()
@@ -301,7 +302,7 @@ def _decoder_for(data, level, strict, max_pixels, scale=None, size=None):
     dec.feed(bytes(data))
     if dec.header is None:
         raise TriFormatError("file ends inside its header")
-    n_levels = len(dec.header.levels)
+    n_levels = len(dec.header.level_points)
     if level is not None and level >= n_levels:
         raise ValueError(f"level {level} requested; the file has {n_levels} levels "
                          f"(0..{n_levels - 1})")
@@ -354,17 +355,6 @@ def decode_mesh(data: Data, *, level: int | None = None, strict: bool = False,
     return points, values.reshape(len(points), -1), triangles
 
 
-def read_header(data: Data, *, max_pixels: int | None = fmt.MAX_PIXELS) -> fmt.Header:
-    """The `codec.format.Header` of a file, from its first bytes only (nothing decoded).
-
-    Raises `TriFormatError` if ``data`` ends inside the header or breaks a header rule.
-    """
-    layout = fmt.read_layout(bytes(data), max_pixels)
-    if layout is None:
-        raise TriFormatError("file ends inside its header")
-    return layout.header
-
-
 def read_info(data: Data, *, max_pixels: int | None = fmt.MAX_PIXELS) -> dict[str, Any]:
     """Header fields and per-level sizes of a file, without drawing anything."""
     dec = Decoder(draw=False, max_pixels=max_pixels)
@@ -377,7 +367,7 @@ def read_info(data: Data, *, max_pixels: int | None = fmt.MAX_PIXELS) -> dict[st
         "width": h.width, "height": h.height, "channels": h.channels,
         "dtype": str(h.dtype), "transform": ["none", "YCoCg-R"][h.transform],
         "metric": None if h.metric is None else fmt.METRICS[h.metric], "step": h.step, "offset": h.offset,
-        "grid": h.grid, "points": h.n_points, "levels": list(h.levels),
+        "grid": h.grid, "points": h.n_points, "levels": list(h.level_points),
         "level_bytes": [b - a for a, b in zip(ends, ends[1:])],
         "points_decoded": dec.points_done, "chunks": [bytes(k) for k, _ in h.chunks],
         "header_bytes": dec.layout.stream_start, "stream_bytes": dec.layout.stream_length,

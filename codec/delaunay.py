@@ -18,8 +18,9 @@ import numpy as np
 from ._jit import jit, jit_noalloc
 from .format import MAX_SIDE  # the largest side for which int64 incircles are exact
 
-Mesh = namedtuple("Mesh", "px py tri half count")
+Triangulation = namedtuple("Triangulation", "px py tri half count")
 """Flat arrays of a triangulation; ``count[0]`` points and ``count[1]`` triangles in use."""
+Mesh = Triangulation  # the old name, until codec/relocate.py switches at 18:45 UTC (issue 23)
 
 # Status codes returned by the kernels.
 OK = 0
@@ -315,9 +316,9 @@ def empty_mesh(capacity):
     """Arrays for up to ``capacity`` points (and the ``2 * capacity`` triangles they make)."""
     capacity = max(int(capacity), 4)
     n_half = 3 * (2 * capacity)
-    return Mesh(np.zeros(capacity, np.int64), np.zeros(capacity, np.int64),
-                np.full(n_half, -1, np.int32), np.full(n_half, -1, np.int32),
-                np.zeros(2, np.int64))
+    return Triangulation(np.zeros(capacity, np.int64), np.zeros(capacity, np.int64),
+                         np.full(n_half, -1, np.int32), np.full(n_half, -1, np.int32),
+                         np.zeros(2, np.int64))
 
 
 def grow_mesh(mesh, capacity):

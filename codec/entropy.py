@@ -7,9 +7,11 @@ probability, chosen by a context bank and by the decision's place: unary bit ``i
 mantissa bit ``j`` of a ``k``-bit mantissa.
 
 Context banks: bank 0 for position gaps, bank ``1 + c`` for the values of channel ``c``,
-bank ``1 + channels + c`` for its corrections (format version 5). (Banks by the previous gap, by the level's density or by the value spread of the
-coarser triangle were measured and cost more than they gained: the models learn slower.)
-Models start at probability 1/2 when the stream starts and carry over from level to level.
+bank ``1 + channels + c`` for its corrections (format version 5). (Banks by the previous
+gap, by the level's density or by the value spread of the coarser triangle were measured
+and cost more than they gained: the models learn slower.) Models start at probability 1/2
+when the stream starts and carry over from level to level. Which tokens a level's records
+hold, and in which banks, is the level syntax: `point_syntax` and `correction_syntax`.
 """
 import numpy as np
 
@@ -37,6 +39,22 @@ def value_bank(channel):
 
 def correction_bank(channel, channels):
     return 1 + channels + channel
+
+
+def point_syntax(header, level):
+    """The level syntax (spec section 4): the context banks of one record's tokens in
+    stream order. A point's (a corner's: level 0) are its position gap (none for a
+    corner), then a value per channel coded at ``level``. `codec.encoder.write` writes
+    by it and `codec.decoder.Decoder` reads by it."""
+    values = [value_bank(c) for c in np.flatnonzero(header.coded(level))]
+    return np.array(values if level == 0 else [GAP_BANK] + values, np.int64)
+
+
+def correction_syntax(header, level):
+    """The context banks of one correction record of ``level``: a token per channel
+    coded at that level."""
+    return np.array([correction_bank(c, header.channels)
+                     for c in np.flatnonzero(header.coded(level))], np.int64)
 
 
 def new_models(channels):
@@ -251,7 +269,7 @@ class StreamDecoder:
         return int(self.state[2])
 
     def records(self, data, complete, n, syntax):
-        """Up to ``n`` records of token banks ``syntax`` (`codec.format.point_syntax`)
+        """Up to ``n`` records of token banks ``syntax`` (`point_syntax`)
         from the stream bytes ``data`` received so far (any buffer; not copied).
 
         ``complete``: ``data`` is the whole stream (missing bytes then read as 0, up to

@@ -12,8 +12,8 @@ import numpy as np
 
 MAX_SIDE = 16384
 """Largest image side: `codec.delaunay`'s int64 incircle determinants are exact up to it
-(about 2**60). Defined here, with the other limits, so that reading a header loads no
-numba (`codec.entropy` is imported only for a stream's syntax)."""
+(about 2**60). Defined here, with the other limits: this module imports no other of the
+codec's, so reading a header loads no numba."""
 
 
 class TriFormatError(ValueError):
@@ -73,6 +73,16 @@ METRICS = ("MAE", "AVS", "SVS", "LMAE", "LAVS", "MAEA", "MAES", "AVSS", "SVSAS",
            "CZD", "SVSAM")
 """Names of the refinement metrics, indexed by the header's ``metric`` byte."""
 
+
+def metric_id(name):
+    """Index of a metric given by name (case-insensitive) or by index."""
+    if isinstance(name, (int, np.integer)) and 0 <= name < len(METRICS):
+        return int(name)
+    key = str(name).upper()
+    if key not in METRICS:
+        raise ValueError(f"unknown metric {name!r}; choose one of {', '.join(METRICS)}")
+    return METRICS.index(key)
+
 MAX_CHANNELS = 4
 MAX_PIXELS = 1 << 27
 """Default largest width * height a decoder accepts, so that a tiny hostile file cannot
@@ -120,12 +130,12 @@ def unzigzag(u):
     return np.where(u & 1, -(u >> 1) - 1, u >> 1)
 
 
-class _Incomplete(Exception):
+class NeedBytes(Exception):
     """The bytes end inside the header: wait for more."""
 
 
-class _Reader:
-    """Reads header fields from a byte prefix; raises `_Incomplete` past its end.
+class ByteReader:
+    """Reads header fields from a byte prefix; raises `NeedBytes` past its end.
 
     ``data`` may be a bytearray that its owner extends as bytes arrive."""
 
@@ -134,7 +144,7 @@ class _Reader:
 
     def take(self, n):
         if self.pos + n > len(self.data):
-            raise _Incomplete
+            raise NeedBytes
         out = bytes(self.data[self.pos:self.pos + n])
         self.pos += n
         return out
@@ -162,7 +172,7 @@ def _field(reader, read, *args):
         mark = reader.pos
         try:
             return read(*args)
-        except _Incomplete:
+        except NeedBytes:
             reader.pos = mark
             yield
 
@@ -173,7 +183,8 @@ def _field(reader, read, *args):
 class Header:
     """The header of a file.
 
-    ``levels`` holds the number of points of each level; level 0 is the image corners.
+    ``level_points`` holds the number of points of each level (the spec's
+    ``level_points[k]``); level 0 is the image corners.
     Decoded sample ``= offset + step * coded value`` (rounded and clipped for integer
     sample types), after the inverse colour transform. Points after the corners lie on
     the ``grid``: both coordinates are multiples of it. ``chunks`` are ancillary chunks,
@@ -193,7 +204,7 @@ class Header:
     metric: int
     step: float
     offset: float
-    levels: list
+    level_points: list
     grid: int = 1
     chunks: list = field(default_factory=list)
     level_shifts: list = None
@@ -202,8 +213,8 @@ class Header:
     channel_levels: list = None
 
     def __post_init__(self):
-        n = len(self.levels)
-        self.levels = [int(v) for v in self.levels]
+        n = len(self.level_points)
+        self.level_points = [int(v) for v in self.level_points]
         self.level_shifts = [0] * n if self.level_shifts is None else \
             [int(v) for v in self.level_shifts]
         self.corrections = [False] * n if self.corrections is None else \
@@ -214,8 +225,13 @@ class Header:
             [int(v) for v in self.channel_levels]
 
     @property
+    def levels(self):
+        """The old name of `level_points` (`codec.read_header`'s users read it)."""
+        return self.level_points
+
+    @property
     def n_points(self):
-        return sum(self.levels)
+        return sum(self.level_points)
 
     @property
     def integer(self):
@@ -226,7 +242,7 @@ class Header:
         """Whether the header holds params: any of them differs from its default."""
         return (self.metric is not None or self.grid != 1 or self.step != 1
                 or self.offset != 0 or any(self.channel_shifts)
-                or any(n != len(self.levels) - 1 for n in self.channel_levels))
+                or any(n != len(self.level_points) - 1 for n in self.channel_levels))
 
     def units(self, level):
         """Value unit of each channel at ``level``, in coded steps (int64)."""
@@ -247,10 +263,10 @@ class Header:
                   | (_TRANSFORM_BIT if self.transform else 0)
                   | (_CHUNKS_BIT if self.chunks else 0) | (_PARAMS_BIT if params else 0))
         out = [pack_varint(self.width), pack_varint(self.height), bytes([layout]),
-               pack_varint(len(self.levels) - 1)]
-        for k in range(1, len(self.levels)):
+               pack_varint(len(self.level_points) - 1)]
+        for k in range(1, len(self.level_points)):
             code = self.level_shifts[k] | (_CORRECTIONS_BIT if self.corrections[k] else 0)
-            out += [pack_varint(self.levels[k]), bytes([code])]
+            out += [pack_varint(self.level_points[k]), bytes([code])]
         if params:
             out += [bytes([self.metric]), pack_varint(self.grid)]
             if self.integer:
@@ -280,13 +296,13 @@ class Header:
         n_levels = yield from _field(reader, reader.varint, "level count")
         if n_levels > MAX_LEVELS:
             raise TriFormatError(f"{n_levels} levels (at most {MAX_LEVELS})", "header-range")
-        levels = [len(corners(max(width, 1), max(height, 1)))]
+        level_points = [len(corners(max(width, 1), max(height, 1)))]
         codes = [0]
         for _ in range(n_levels):
-            levels.append((yield from _field(reader, reader.varint, "level size")))
+            level_points.append((yield from _field(reader, reader.varint, "level size")))
             codes.append((yield from _field(reader, reader.byte)))
         header = cls(width, height, channels, dtype, int(bool(layout & _TRANSFORM_BIT)),
-                     None, 1.0, 0.0, levels,
+                     None, 1.0, 0.0, level_points,
                      level_shifts=[c & ~_CORRECTIONS_BIT for c in codes],
                      corrections=[c & _CORRECTIONS_BIT for c in codes])
         if layout & _PARAMS_BIT:
@@ -343,7 +359,7 @@ class Header:
     def _check_ranges(self, stream_length):
         def fail(message):
             raise TriFormatError(message, "header-range")
-        w, h, n_levels = self.width, self.height, len(self.levels) - 1
+        w, h, n_levels = self.width, self.height, len(self.level_points) - 1
         if not (1 <= w <= MAX_SIDE and 1 <= h <= MAX_SIDE):
             fail(f"image size {w}x{h} outside 1..{MAX_SIDE}")
         if not 1 <= self.channels <= MAX_CHANNELS:
@@ -352,7 +368,7 @@ class Header:
             fail("YCoCg-R needs 3 integer channels")
         if n_levels > MAX_LEVELS:
             fail(f"{n_levels} levels (at most {MAX_LEVELS})")
-        if self.levels[0] != len(corners(w, h)) or any(n < 1 for n in self.levels):
+        if self.level_points[0] != len(corners(w, h)) or any(n < 1 for n in self.level_points):
             fail("empty level in the level table")
         if any(s & ~_SHIFT_BITS for s in self.level_shifts) or self.level_shifts[0] \
                 or self.corrections[0]:
@@ -460,22 +476,16 @@ class Scan:
                 - self.x0[at]).astype(np.int64)
 
 
+# Moved to codec.entropy (the level syntax is section 4's); codec/encoder.py switches
+# at 18:45 UTC (issue 23), then these two go.
 def point_syntax(header, level):
-    """The level syntax (spec section 4): the context banks of one record's tokens in
-    stream order. A point's (a corner's: level 0) are its position gap (none for a
-    corner), then a value per channel coded at ``level``. `codec.encoder.write` writes
-    by it and `codec.decoder.Decoder` reads by it."""
-    from . import entropy
-    values = [entropy.value_bank(c) for c in np.flatnonzero(header.coded(level))]
-    return np.array(values if level == 0 else [entropy.GAP_BANK] + values, np.int64)
+    from .entropy import point_syntax as moved
+    return moved(header, level)
 
 
 def correction_syntax(header, level):
-    """The context banks of one correction record of ``level``: a token per channel
-    coded at that level."""
-    from . import entropy
-    return np.array([entropy.correction_bank(c, header.channels)
-                     for c in np.flatnonzero(header.coded(level))], np.int64)
+    from .entropy import correction_syntax as moved
+    return moved(header, level)
 
 
 def corners(width, height):
@@ -496,7 +506,7 @@ def pack_file(header, stream):
 
 
 @dataclass
-class Layout:
+class FileLayout:
     """Where a file's parts are: the header, then ``stream_length`` bytes of stream
     from ``stream_start``, then the stream CRC."""
     header: Header
@@ -540,11 +550,11 @@ class HeaderReader:
 
     def __init__(self, data, max_pixels=MAX_PIXELS):
         self.data, self.max_pixels = data, max_pixels
-        self._steps = self._parse(_Reader(data))
+        self._steps = self._parse(ByteReader(data))
         self.layout = None
 
     def resume(self):
-        """The `Layout` once the header has arrived and passed every check, else None.
+        """The `FileLayout` once the header has arrived and passed every check, else None.
         Raises `TriFormatError` for a broken header rule or an image over
         ``max_pixels`` (None: no limit)."""
         if self.layout is None:
@@ -559,14 +569,14 @@ class HeaderReader:
         if crc != crc32(bytes(self.data[:crc_at])):
             raise TriFormatError("header CRC mismatch: the file is corrupt", "header-crc")
         header.validate(self.max_pixels, stream_length)
-        return Layout(header, crc_at + _CRC.size, stream_length)
+        return FileLayout(header, crc_at + _CRC.size, stream_length)
 
 
 def scan_layout(data):
     """The header's structure, its CRC and ranges unchecked: ``(header, crc_at,
     stream_length)`` with ``crc_at`` the offset of the header CRC, or None if more bytes
     are needed. Raises `TriFormatError` only where the bytes cannot be parsed on."""
-    steps = _structure(_Reader(data))
+    steps = _structure(ByteReader(data))
     try:
         next(steps)
     except StopIteration as done:
@@ -575,7 +585,19 @@ def scan_layout(data):
 
 
 def read_layout(data, max_pixels=MAX_PIXELS):
-    """Parse the header at the start of ``data``: a `Layout`, or None if more bytes are
+    """Parse the header at the start of ``data``: a `FileLayout`, or None if more bytes are
     needed. Raises `TriFormatError` for a broken header rule or an image over
     ``max_pixels`` (None: no limit)."""
     return HeaderReader(data, max_pixels).resume()
+
+
+def read_header(data: bytes | bytearray | memoryview, *,
+                max_pixels: int | None = MAX_PIXELS) -> Header:
+    """The `Header` of a file, from its first bytes only (nothing decoded).
+
+    Raises `TriFormatError` if ``data`` ends inside the header or breaks a header rule.
+    """
+    layout = read_layout(bytes(data), max_pixels)
+    if layout is None:
+        raise TriFormatError("file ends inside its header")
+    return layout.header

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import voids
-from .format import MAX_PIXELS
+from .format import MAX_PIXELS, read_header
 
 ICC = b"iccp"
 ORIENTATION = b"ornt"
@@ -186,7 +186,6 @@ def read_metadata(chunks):
 
 def metadata_of(data, max_pixels=MAX_PIXELS):
     """`Metadata` of .tri file bytes (only the header is read)."""
-    from .decoder import read_header  # numba: reading chunks alone (tri-info) loads none
     return read_metadata(read_header(data, max_pixels=max_pixels).chunks)
 
 

@@ -16,23 +16,13 @@ and ``e**2`` its square. Readings where the paper is silent (our choices):
 import numpy as np
 
 from ._jit import jit_inline, jit_noalloc
-from .format import METRICS
+from .format import METRICS, metric_id  # noqa: F401  (metric_id: until 18:45)
 from .raster import pixel_step
 
 MAE, AVS, SVS, LMAE, LAVS, MAEA, MAES, AVSS, SVSAS, JC, CZD, SVSAM = range(len(METRICS))
 
 # Layout of a triangle's statistics vector; per-channel error sums start at SUM.
 COUNT, MAXABS, SUMABS, SSE, MATCH, SUMABSK, MAXABSK, CZDSUM, SUMF, SUM = range(10)
-
-
-def metric_id(name):
-    """Index of a metric given by name (case-insensitive) or by index."""
-    if isinstance(name, (int, np.integer)) and 0 <= name < len(METRICS):
-        return int(name)
-    key = str(name).upper()
-    if key not in METRICS:
-        raise ValueError(f"unknown metric {name!r}; choose one of {', '.join(METRICS)}")
-    return METRICS.index(key)
 
 
 def uses_curvature(metric):

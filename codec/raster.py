@@ -32,7 +32,6 @@ from fractions import Fraction
 import numpy as np
 
 from ._jit import jit, jit_inline, jit_noalloc
-from .delaunay import locate
 
 MAX_TARGET_SIDE = 1 << 16
 """Largest side of a picture drawn at another size (spec section 9: every term of the
@@ -557,59 +556,3 @@ def rasterize(points, values, triangles, width, height, size=None):
 def rasterize_line(points, values, width, height, size=None):
     """Draw a one-row or one-column image from its points joined in order."""
     return rasterize(points, values, None, width, height, size)
-
-
-@jit
-def _plane_values_at(mesh, values, xs, ys, out):
-    """Plane value of the triangle holding each point (any one if on an edge)."""
-    channels = values.shape[1]
-    z = np.empty((3, channels), np.int64)
-    q = np.empty(channels, np.int64)
-    r = np.empty(channels, np.int64)
-    dq = np.empty(channels, np.int64)
-    dr = np.empty(channels, np.int64)
-    t = 0
-    for i in range(xs.shape[0]):
-        t = locate(mesh, xs[i], ys[i], t)
-        if t < 0:
-            return False
-        a, b, c = mesh.tri[3 * t], mesh.tri[3 * t + 1], mesh.tri[3 * t + 2]
-        z[0, :] = values[a]
-        z[1, :] = values[b]
-        z[2, :] = values[c]
-        plane_start(mesh.px[a], mesh.py[a], mesh.px[b], mesh.py[b], mesh.px[c], mesh.py[c],
-                    z, xs[i], ys[i], q, r, dq, dr)
-        out[i, :] = q
-    return True
-
-
-@jit
-def _line_values_at(pos, vals, xs, out):
-    """Segment value at each ``xs`` between the sorted positions ``pos``."""
-    channels = vals.shape[1]
-    q = np.empty(channels, np.int64)
-    r = np.empty(channels, np.int64)
-    dq = np.empty(channels, np.int64)
-    dr = np.empty(channels, np.int64)
-    for i in range(xs.shape[0]):
-        j = min(max(np.searchsorted(pos, xs[i]) - 1, 0), pos.shape[0] - 2)
-        line_start(vals[j], vals[j + 1], pos[j], pos[j + 1], xs[i], q, r, dq, dr)
-        out[i, :] = q
-
-
-def plane_values_at(mesh, values, xy):
-    """Values the mesh draws at the pixels ``xy`` (n, 2): the exact rounded planes."""
-    xy = np.asarray(xy, np.int64).reshape(-1, 2)
-    out = np.empty((len(xy), values.shape[1]), np.int64)
-    if not _plane_values_at(mesh, np.asarray(values, np.int64), xy[:, 0].copy(),
-                            xy[:, 1].copy(), out):
-        raise ValueError("point outside the mesh")
-    return out
-
-
-def line_values_at(pos, values, xs):
-    """Values a one-row/one-column image draws at positions ``xs`` (pos sorted, >= 2)."""
-    xs = np.asarray(xs, np.int64)
-    out = np.empty((len(xs), values.shape[1]), np.int64)
-    _line_values_at(np.asarray(pos, np.int64), np.asarray(values, np.int64), xs, out)
-    return out

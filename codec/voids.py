@@ -123,12 +123,12 @@ def read(header):
 
 
 def _parse(payload, width, height, channels, dtype):
-    reader = fmt._Reader(payload)
+    reader = fmt.ByteReader(payload)
     try:
         (value,) = _VALUE.unpack(reader.take(_VALUE.size))
         planes = reader.byte()
         pairs = reader.varint("VOID pair count")
-    except (fmt._Incomplete, TriFormatError):
+    except (fmt.NeedBytes, TriFormatError):
         raise TriFormatError("VOID chunk too short, or its pair count a bad varint",
                              RULE) from None
     if math.isnan(value) and payload[:8] != _QUIET_NAN.to_bytes(8, "big"):

@@ -21,14 +21,14 @@ def gray_header(width=16, height=12, levels=(4, 3), metric=0, **kw):
 def test_varints_round_trip_minimally(value):
     packed = fmt.pack_varint(value)
     assert len(packed) == max(1, -(-value.bit_length() // 7))
-    reader = fmt._Reader(packed)
+    reader = fmt.ByteReader(packed)
     assert reader.varint("x") == value and reader.pos == len(packed)
 
 
 def test_varints_that_are_not_minimal_or_too_long_are_refused():
     for raw in (b"\x80\x00", b"\xff\x80\x00", b"\x80\x80\x80\x80\x80\x01"):
         with pytest.raises(fmt.TriFormatError) as err:
-            fmt._Reader(raw).varint("x")
+            fmt.ByteReader(raw).varint("x")
         assert err.value.rule == "varint"
     with pytest.raises(ValueError):
         fmt.pack_varint(1 << 35)
@@ -69,7 +69,7 @@ def test_a_constant_picture_takes_at_most_24_bytes(channels):
 
 def test_header_rules_are_named():
     two = dict(width=10, height=10, channels=2, dtype=np.dtype(np.uint8), transform=0,
-               metric=0, step=1.0, offset=0.0, levels=[4, 3])
+               metric=0, step=1.0, offset=0.0, level_points=[4, 3])
     cases = {
         "header-range": [gray_header(width=0), gray_header(width=16385), gray_header(grid=0),
                          fmt.Header(10, 10, 1, np.dtype(np.uint8), 1, 0, 1.0, 0.0, [4]),
@@ -158,7 +158,7 @@ def test_records_need_all_their_bytes_and_wait_for_more():
     dec = entropy.StreamDecoder(1)
     for cut in range(len(data) + 1):
         t, status = dec.records(data[:cut], cut == len(data), 200 - seen,
-                                fmt.point_syntax(gray_header(), 1))
+                                entropy.point_syntax(gray_header(), 1))
         assert (t[:, 0] == gaps[seen:seen + len(t)]).all()
         assert (t[:, 1] == values[seen:seen + len(t)]).all()
         seen += len(t)
@@ -264,13 +264,13 @@ def test_a_header_fed_in_pieces_is_parsed_once(monkeypatch):
     chunks = [(bytes([122, 97 + i // 26, 97 + i % 26, 122]), bytes(range(256)) * 40)
               for i in range(64)]  # 655 KB
     data = codec.encode(np.full((9, 7), 5, np.uint8), chunks=chunks)
-    taken, take = [], fmt._Reader.take
+    taken, take = [], fmt.ByteReader.take
 
     def counted(reader, n):
         out = take(reader, n)
         taken.append(n)
         return out
-    monkeypatch.setattr(fmt._Reader, "take", counted)
+    monkeypatch.setattr(fmt.ByteReader, "take", counted)
     dec = codec.Decoder(draw=False)
     pieces = range(0, len(data), 4096)
     for at in pieces:

@@ -3,8 +3,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..decoder import decode_mesh, read_header
-from ..format import MAX_PIXELS
+from ..decoder import decode_mesh
+from ..format import MAX_PIXELS, read_header
 from ..metadata import Georef, read_metadata
 
 _LUMA = np.array([0.299, 0.587, 0.114])  # ITU-R BT.601, for the heights of colour images

@@ -120,8 +120,8 @@ def parse_header(data):
     if data[4] != VERSION:
         raise TriFormatError(f"tile set version {data[4]}; this reader knows {VERSION}",
                              "version")
-    # the core header's reader: the same varints, and `_Incomplete` past the bytes given
-    reader = fmt._Reader(data)
+    # the core header's reader: the same varints, and `NeedBytes` past the bytes given
+    reader = fmt.ByteReader(data)
     reader.pos = 5
     try:
         width, height, tile = (reader.varint(name) for name in ("width", "height", "tile"))
@@ -147,7 +147,7 @@ def parse_header(data):
         offsets = [_OFFSET.unpack(reader.take(8))[0] for _ in range(lay.count() + 1)]
         end = reader.pos
         crc = struct.unpack(">I", reader.take(4))[0]
-    except fmt._Incomplete:
+    except fmt.NeedBytes:
         return None
     if crc != fmt.crc32(bytes(data[:end])):
         raise TriFormatError("header CRC mismatch", "header-crc")

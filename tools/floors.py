@@ -1,0 +1,274 @@
+#!/usr/bin/env python3
+"""The floors of codec/: who imports whom, read from the source (nothing is imported).
+
+A module's floor is the longest chain of imports from it down to a module that imports no
+other module of codec/ (floor 0). An arrow is one module importing another, at the top of
+the file or inside a function (a deferred import, drawn dashed: it still runs when called).
+Importing ``tiles.layout`` from outside ``tiles`` also runs ``tiles/__init__.py``, so such
+an import is an arrow to the package as well.
+
+    python tools/floors.py                 # floors, arrows and counts on stdout
+    python tools/floors.py --svg docs/floors.svg
+    python tools/floors.py --text          # the text picture docs/architecture.md embeds
+
+tests/test_architecture.py reads the same graph to hold the developer's guide's rules.
+"""
+import argparse
+import ast
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent / "codec"
+PACKAGE = "codec"
+
+
+@dataclass
+class Module:
+    name: str  # "decoder", "tiles.layout", "tiles" for tiles/__init__.py, "codec" for the root
+    path: Path
+    imports: dict = field(default_factory=dict)  # module name -> True when every import is deferred
+    external: set = field(default_factory=set)  # top-level names of other packages imported
+
+
+def module_name(path, root=ROOT):
+    parts = list(path.relative_to(root).with_suffix("").parts)
+    if parts[-1] == "__init__":
+        parts.pop()
+    return ".".join(parts) or PACKAGE
+
+
+def _package_of(name, path):
+    """The package a module's relative imports start from, as a list of parts."""
+    parts = [] if name == PACKAGE else name.split(".")
+    return parts if path.name == "__init__.py" else parts[:-1]
+
+
+def _targets(node, package, names):
+    """The codec modules an import statement names (as names known in ``names``), or an
+    external package name as ("", top)."""
+    if isinstance(node, ast.Import):
+        for alias in node.names:
+            top, _, rest = alias.name.partition(".")
+            if top == PACKAGE:
+                yield rest or PACKAGE
+            else:
+                yield "", top
+        return
+    if node.level == 0:
+        top, _, rest = (node.module or "").partition(".")
+        if top != PACKAGE:
+            yield "", top
+            return
+        base = rest.split(".") if rest else []
+    else:
+        base = package[:len(package) - (node.level - 1)] if node.level > 1 else list(package)
+        base = base + (node.module.split(".") if node.module else [])
+    stem = ".".join(base) or PACKAGE
+    submodules = [".".join(base + [a.name]) for a in node.names]
+    found = [s for s in submodules if s in names]
+    if found:  # from . import entropy, voids: the submodules themselves
+        yield from found
+        if node.module:
+            yield stem
+    else:
+        yield stem
+
+
+def _deferred_nodes(tree):
+    """The import statements inside functions (run when the function runs)."""
+    deferred = set()
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            deferred.update(id(n) for n in ast.walk(node) if isinstance(n, (ast.Import, ast.ImportFrom)))
+    return deferred
+
+
+def _type_checking_nodes(tree):
+    """Imports under ``if TYPE_CHECKING:`` (never run)."""
+    skipped = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.If) and getattr(node.test, "id", None) == "TYPE_CHECKING":
+            skipped.update(id(n) for n in ast.walk(node) if isinstance(n, (ast.Import, ast.ImportFrom)))
+    return skipped
+
+
+def read_graph(root=ROOT):
+    """Every module of the package at ``root`` with the modules it imports."""
+    paths = sorted(p for p in root.rglob("*.py") if "__pycache__" not in p.parts)
+    modules = {module_name(p, root): Module(module_name(p, root), p) for p in paths}
+    for module in modules.values():
+        tree = ast.parse(module.path.read_text(), str(module.path))
+        deferred, skipped = _deferred_nodes(tree), _type_checking_nodes(tree)
+        package = _package_of(module.name, module.path)
+        for node in ast.walk(tree):
+            if not isinstance(node, (ast.Import, ast.ImportFrom)) or id(node) in skipped:
+                continue
+            for target in _targets(node, package, modules):
+                if isinstance(target, tuple):
+                    if target[1] != "__future__":
+                        module.external.add(target[1])
+                    continue
+                for name in _with_packages(target, module.name):
+                    if name in modules and name != module.name:
+                        lazy = id(node) in deferred
+                        module.imports[name] = module.imports.get(name, True) and lazy
+    return modules
+
+
+def _with_packages(target, importer):
+    """``target`` and the packages Python runs first to import it, save the importer's own."""
+    parts = target.split(".")
+    for i in range(1, len(parts)):
+        package = ".".join(parts[:i])
+        if not (importer == package or importer.startswith(package + ".")):
+            yield package
+    yield target
+
+
+def arrows(modules):
+    """(importer, imported, deferred) for every arrow, sorted."""
+    return sorted((m.name, t, lazy) for m in modules.values() for t, lazy in m.imports.items())
+
+
+def cycles(modules):
+    """Each import cycle found, as the list of modules around it (empty: none)."""
+    found, state = [], {}  # state: 1 on the current path, 2 done
+
+    def visit(name, path):
+        state[name] = 1
+        for target in sorted(modules[name].imports):
+            if state.get(target) == 1:
+                found.append(path[path.index(target):] + [target])
+            elif target not in state:
+                visit(target, path + [target])
+        state[name] = 2
+
+    for name in sorted(modules):
+        if name not in state:
+            visit(name, [name])
+    return found
+
+
+def floors(modules):
+    """Module name -> its floor (the longest chain of imports down to a leaf)."""
+    floor = {}
+
+    def height(name, seen=()):
+        if name not in floor:
+            below = [height(t, seen + (name,)) for t in modules[name].imports if t not in seen]
+            floor[name] = 1 + max(below) if below else 0
+        return floor[name]
+
+    for name in modules:
+        height(name)
+    return floor
+
+
+def reaches(modules, start):
+    """Every module ``start`` imports, directly or through others."""
+    seen, todo = set(), [start]
+    while todo:
+        for target in modules[todo.pop()].imports:
+            if target not in seen:
+                seen.add(target)
+                todo.append(target)
+    return seen
+
+
+def long_functions(modules, limit=100):
+    """(module, function, lines) for each function or method of ``limit`` lines or more."""
+    found = []
+    for module in modules.values():
+        tree = ast.parse(module.path.read_text(), str(module.path))
+        for node in ast.walk(tree):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                lines = node.end_lineno - node.lineno + 1
+                if lines >= limit:
+                    found.append((module.name, node.name, lines))
+    return sorted(found)
+
+
+def by_floor(modules):
+    floor = floors(modules)
+    rows = {}
+    for name in sorted(modules):
+        rows.setdefault(floor[name], []).append(name)
+    return [rows[f] for f in sorted(rows, reverse=True)]
+
+
+def text_picture(modules):
+    """The floors top to bottom, each module with what it imports (deferred in brackets)."""
+    floor = floors(modules)
+    lines = []
+    for row in by_floor(modules):
+        lines.append(f"floor {floor[row[0]]}")
+        for name in row:
+            imports = sorted(modules[name].imports, key=lambda t: (-floor[t], t))
+            shown = [f"({t})" if modules[name].imports[t] else t for t in imports]
+            lines.append(f"  {name:<16} -> {' '.join(shown)}" if shown else f"  {name}")
+    return "\n".join(lines)
+
+
+BOX_W, BOX_H, GAP_X, GAP_Y, MARGIN = 112, 26, 14, 64, 20
+
+
+def svg_picture(modules):
+    """Plain SVG: one row of boxes per floor, the top floor at the top, an arrow per import
+    (dashed when deferred), drawn from the bottom of the importer to the top of the imported."""
+    rows = by_floor(modules)
+    floor = floors(modules)
+    width = MARGIN * 2 + 60 + max(len(r) for r in rows) * (BOX_W + GAP_X)
+    height = MARGIN * 2 + len(rows) * (BOX_H + GAP_Y)
+    where = {}
+    for i, row in enumerate(rows):
+        for j, name in enumerate(row):
+            where[name] = (MARGIN + 60 + j * (BOX_W + GAP_X), MARGIN + i * (BOX_H + GAP_Y))
+    out = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" '
+           f'font-family="monospace" font-size="12">',
+           '<defs><marker id="head" viewBox="0 0 8 8" refX="8" refY="4" markerWidth="6" '
+           'markerHeight="6" orient="auto"><path d="M0,0 L8,4 L0,8 z" fill="#667"/></marker></defs>',
+           f'<rect width="{width}" height="{height}" fill="white"/>']
+    for i, row in enumerate(rows):
+        out.append(f'<text x="{MARGIN}" y="{where[row[0]][1] + 17}" fill="#889">'
+                   f'floor {floor[row[0]]}</text>')
+    for importer, imported, lazy in arrows(modules):
+        (x1, y1), (x2, y2) = where[importer], where[imported]
+        dash = ' stroke-dasharray="4,3"' if lazy else ""
+        out.append(f'<line x1="{x1 + BOX_W // 2}" y1="{y1 + BOX_H}" x2="{x2 + BOX_W // 2}" '
+                   f'y2="{y2}" stroke="#99a" stroke-width="0.8"{dash} marker-end="url(#head)"/>')
+    for name, (x, y) in where.items():
+        out.append(f'<rect x="{x}" y="{y}" width="{BOX_W}" height="{BOX_H}" rx="4" '
+                   f'fill="#eef3fb" stroke="#446"/>')
+        out.append(f'<text x="{x + BOX_W // 2}" y="{y + 17}" text-anchor="middle">{name}</text>')
+    out.append("</svg>")
+    return "\n".join(out) + "\n"
+
+
+def summary(modules):
+    floor = floors(modules)
+    every = arrows(modules)
+    deferred = sum(lazy for *_, lazy in every)
+    return (f"{len(modules)} modules on {max(floor.values()) + 1} floors (0..{max(floor.values())}), "
+            f"{len(every)} arrows ({deferred} deferred), {len(cycles(modules))} cycles")
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--svg", type=Path, help="write the picture as SVG here")
+    parser.add_argument("--text", action="store_true", help="print the text picture only")
+    args = parser.parse_args(argv)
+    modules = read_graph()
+    if args.svg:
+        args.svg.write_text(svg_picture(modules))
+    if args.text:
+        print(text_picture(modules))
+        return
+    print(summary(modules))
+    print(text_picture(modules))
+    for path in cycles(modules):
+        print("cycle:", " -> ".join(path))
+
+
+if __name__ == "__main__":
+    sys.exit(main())
