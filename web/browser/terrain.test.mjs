@@ -18,7 +18,7 @@ const drawn = {};  // provider: the z/x/y of the tiles its globe requested
 
 before(async () => {
   dir = mkdtempSync(path.join(os.tmpdir(), 'tri-globe-'));
-  layer = writeLayer(path.join(dir, 'layer'), ['--normals']);
+  layer = writeLayer(path.join(dir, 'layer'), ['--normals']);  // 25 tiles, levels 0..10
   globe = await openGlobe(path.join(dir, 'layer'), { width: 480, height: 360 });
 });
 
@@ -60,11 +60,10 @@ test('sampleTerrainMostDetailed: heights at DEM samples within the bound, throug
   for (const kind of Object.keys(PROVIDERS)) {
     got[kind] = await globe.page.evaluate(([k, p]) => window.globe.sample('/layer/', k, p), [kind, lonLats]);
   }
-  // the finest tiles are held to maxError at their grid points, which are the DEM's samples;
-  // Cesium puts a vertex at u, v rounded to 1/32767 of the tile: half that in u and in v,
-  // up the DEM's steepest slope, is what the sample point may be off its vertex
-  const quantum = ((180 / 2 ** layer.maxZoom) * (6378137 * Math.PI / 180)) / 32767;
-  const bound = layer.maxError + layer.slope * quantum;
+  // the samples are the finest tiles' grid points; codec.tiles.terrain holds the mesh as
+  // Cesium draws it (linear between vertices, not rounded to the .tri's step; vertices at
+  // u, v rounded to 1/32767 of the tile) within maxError of them: no allowance here
+  const bound = layer.maxError;
   for (const kind of Object.keys(PROVIDERS)) {
     const errors = got[kind].map((h, i) => Math.abs(h - layer.samples[i][2]));
     const worst = Math.max(...errors);

@@ -10,7 +10,7 @@ import { startServer } from '../serve.mjs';
 import { PYTHON, ROOT } from './python.mjs';
 
 /** Write testing/terrain_layer.py's synthetic DEM layer into `dir` (which must not exist
- * or be empty); its JSON answer: bounds, maxZoom, maxError, slope, samples. */
+ * or be empty); its JSON answer: bounds, maxZoom, tile, maxError, samples. */
 export function writeLayer(dir, args = []) {
   if (!existsSync(PYTHON)) throw new Error(`${PYTHON} is missing: run tools/test.sh once to create the venv`);
   const script = path.join(ROOT, 'web', 'testing', 'terrain_layer.py');

@@ -3,9 +3,8 @@ and the screenshot script (run with the project's .venv).
 
 ``terrain_layer.py OUTDIR [--max-error E] [--samples N] [--seed S] [--normals]`` writes
 the layer with `codec.tiles.terrain.write_terrain` and prints one JSON object: the
-layer's ``bounds``, ``maxZoom``, ``maxError`` (metres, the finest level's bound),
-``slope`` (the DEM's steepest rise per metre between neighbouring samples) and
-``samples``: N ``[lon, lat, height]`` of DEM samples drawn at random (seeded).
+layer's ``bounds``, ``maxZoom``, ``tile``, ``maxError`` (metres, the finest level's
+bound) and ``samples``: N ``[lon, lat, height]`` of DEM samples drawn at random (seeded).
 
 The DEM's pixel centres are the finest level's tile grid points (its spacing is
 180 / (2**Z * T) degrees, its first centre on a grid line), so the layer's heights at
@@ -14,7 +13,6 @@ within the level's bound of the DEM, with nothing of interpolation to allow for.
 """
 import argparse
 import json
-import math
 import sys
 from pathlib import Path
 
@@ -28,7 +26,6 @@ from codec.tiles.terrain import write_terrain  # noqa: E402
 TILE = 64
 MAX_ZOOM = 10
 SIZE = 129  # samples a side: about 2 x 2 tiles of the finest level
-METRES_PER_DEGREE = 6378137 * math.pi / 180
 
 
 def synthetic_dem(size):
@@ -59,13 +56,9 @@ def main():
     rng = np.random.default_rng(args.seed)
     rows = rng.integers(0, SIZE, args.samples)
     cols = rng.integers(0, SIZE, args.samples)
-    lat_metres = step * METRES_PER_DEGREE
-    lon_metres = lat_metres * math.cos(math.radians(north))
-    slope = max(np.abs(np.diff(dem, axis=1)).max() / lon_metres,
-                np.abs(np.diff(dem, axis=0)).max() / lat_metres)
     print(json.dumps({
         "bounds": list(grid.bounds), "maxZoom": grid.max_zoom, "tile": TILE,
-        "maxError": args.max_error, "slope": float(slope),
+        "maxError": args.max_error,
         "samples": [[west + c * step, north - r * step, float(dem[r, c])]
                     for r, c in zip(rows, cols)],
     }))
