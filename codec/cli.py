@@ -1,4 +1,5 @@
 """Command-line tools: thin click wrappers over the library. ``-`` is stdin/stdout.
+What they write to the terminal (errors, progress bars, summaries) is `codec.cli_output`'s.
 
 The library is imported inside the commands, so that ``--help`` and ``--version`` answer
 without loading numba.
@@ -16,6 +17,7 @@ from .options import (BOUNDED_METRIC, DEFAULT_COARSEN, DEFAULT_DENSITY, DEFAULT_
                       DEFAULT_METRIC, MAX_QUALITY, QUALITY_PSNR, EncodeOptions, TileOptions,
                       quality_psnr)
 from .targets import MAX_EFFORT
+from . import cli_output
 
 _VERSION = functools.partial(click.version_option, package_name="tri-codec")
 
@@ -61,87 +63,8 @@ _MAX_PIXELS = click.option(
     help="Refuse images of more pixels (a guard against hostile files; 0: no limit).")
 
 
-def _one_line_errors(fn):
-    """Report user errors as one line on stderr and exit 1, never a traceback."""
-    @functools.wraps(fn)
-    def wrapper(*args, **kwargs):
-        try:
-            with warnings.catch_warnings():
-                warnings.simplefilter("always", UserWarning)  # the codec's warnings, each time
-                warnings.showwarning = _warn_line
-                return fn(*args, **kwargs)
-        except OSError as exc:
-            click.echo(f"error: {_os_error(exc)}", err=True)
-            sys.exit(1)
-        except (ValueError, TriFormatError, MemoryError, ImportError) as exc:
-            click.echo(f"error: {exc}", err=True)
-            sys.exit(1)
-    return wrapper
-
-
-def _os_error(exc):
-    """An OSError as a sentence: the file and what went wrong, without "[Errno N]"."""
-    if exc.strerror is None:
-        return str(exc)
-    if exc.filename is None:
-        return exc.strerror
-    if isinstance(exc, IsADirectoryError):
-        return f"{exc.filename} is a folder"
-    return f"{exc.filename}: {exc.strerror[:1].lower()}{exc.strerror[1:]}"
-
-
-def _warn_line(message, category, *args, **kwargs):
-    click.echo(f"warning: {message}", err=True)
-
-
 def _limit(max_pixels):
     return max_pixels or None
-
-
-class _Progress:
-    """A progress bar on stderr that ends at its end: ``update(done)`` during the work
-    (held short of the end, as the work's length is an estimate); leaving the ``with``
-    block without an error fills it."""
-
-    def __init__(self, label, length):
-        self.bar = click.progressbar(length=max(int(length), 1), label=label, file=sys.stderr)
-
-    def __enter__(self):
-        self.bar.__enter__()
-        return self
-
-    def update(self, done):
-        self.bar.update(min(int(done), self.bar.length - 1) - self.bar.pos)
-
-    def __exit__(self, kind, value, traceback):
-        if kind is None:
-            self.bar.update(self.bar.length - self.bar.pos)
-        self.bar.__exit__(kind, value, traceback)
-
-
-class _TileProgress:
-    """tri-tile's bar, made at the first tile, when the count of tiles is known."""
-
-    def __init__(self, show):
-        self.show, self.bar = show, None
-
-    def __enter__(self):
-        return self
-
-    def update(self, done, total):
-        if self.show and self.bar is None:
-            self.bar = _Progress("tiles", total).__enter__()
-        if self.bar is not None:
-            self.bar.update(done)
-
-    def __exit__(self, *exc):
-        if self.bar is not None:
-            self.bar.__exit__(*exc)
-
-
-def _show_progress(quiet):
-    """A progress bar is drawn for a person watching: stderr a terminal, not --quiet."""
-    return not quiet and sys.stderr.isatty()
 
 
 def _expected_points(options, pixels):
@@ -164,7 +87,7 @@ def _encode_file(src, dst, options, show_progress, keep_metadata=True, measure=T
     image, chunks = io.read_image(src, metadata_chunks=keep_metadata)
     expected = _expected_points(options, image.shape[0] * image.shape[1])
     reached = []
-    with _Progress(os.path.basename(src), expected) if show_progress else \
+    with cli_output.Progress(os.path.basename(src), expected) if show_progress else \
             contextlib.nullcontext() as bar:
         data = encoder.encode(image, options, chunks=chunks,
                               progress=bar.update if bar else None,
@@ -215,28 +138,15 @@ def _pairs(inputs, output):
     return pairs
 
 
-def _summary(src, dst, shape, reached, options):
-    """``src -> dst: bytes, points, bpp, PSNR`` (and the RMSE or max error when one was
-    asked): what the file reached."""
-    line = (f"{src} -> {dst}: {reached.size} bytes, {reached.points} points, "
-            f"{8 * reached.size / (shape[0] * shape[1]):.4f} bpp, PSNR ")
-    line += "inf (lossless)" if reached.psnr == float("inf") else f"{reached.psnr:.2f} dB"
-    if options.rmse is not None:
-        line += f", RMSE {reached.rmse:.4g}"
-    if options.max_error is not None:
-        line += f", max error {reached.max_error:g}"
-    return line
-
-
 def _encode_all(pairs, options, quiet, jobs, keep_metadata):
     """Encode every pair, with a progress bar (of points for one file, of files for
     several) when stderr is a terminal; returns `_encode_file`'s results in order."""
-    show = _show_progress(quiet)
+    show = cli_output.show_progress(quiet)
     measure = not quiet
     if len(pairs) == 1:
         return [_encode_file(*pairs[0], options, show, keep_metadata, measure)]
     results = []
-    with _Progress(f"{len(pairs)} files", len(pairs)) if show else \
+    with cli_output.Progress(f"{len(pairs)} files", len(pairs)) if show else \
             contextlib.nullcontext() as bar:
         if jobs > 1:
             from concurrent.futures import ProcessPoolExecutor
@@ -291,7 +201,7 @@ def _encode_all(pairs, options, quiet, jobs, keep_metadata):
               help="No progress bar and no summary (long form only: -q is --quality, as in "
                    "cwebp and avifenc).")
 @_VERSION()
-@_one_line_errors
+@cli_output.one_line_errors
 def encode(inputs, output, quality, metric, points, density, rmse, psnr, max_error, max_bytes,
            effort, levels, no_metadata, jobs, scheduler, quiet):
     """Encode images (PNG, TIFF, ... or .npy grids) as .tri files.
@@ -325,8 +235,8 @@ def encode(inputs, output, quality, metric, points, density, rmse, psnr, max_err
                        f"tri-decode --max-pixels {pixels} (or max_pixels= in the API)",
                        err=True)
         if not quiet:
-            click.echo(_summary(src, "stdout" if dst == "-" else dst, shape, reached, options),
-                       err=True)
+            click.echo(cli_output.summary(src, "stdout" if dst == "-" else dst, shape, reached,
+                                          options), err=True)
 
 
 def _parse_transform(ctx, param, value):
@@ -377,7 +287,7 @@ def _parse_size(ctx, param, value):
               help="Mesh georeferencing: X = A*col + B*row + C, Y = D*col + E*row + F.")
 @_MAX_PIXELS
 @_VERSION()
-@_one_line_errors
+@cli_output.one_line_errors
 def decode(source, output, scale, size, out_format, level, max_bytes, strict, every_level,
            mesh_out, z_scale, pixels, transform, max_pixels):
     """Decode a .tri file ('-' for stdin) to an image, its levels or its mesh.
@@ -503,7 +413,7 @@ def _decode_streaming(source, folder, suffix, max_bytes, strict, max_pixels, sca
               help="Original image: report RMSE, PSNR and max error of the decoded file.")
 @_MAX_PIXELS
 @_VERSION()
-@_one_line_errors
+@cli_output.one_line_errors
 def info(source, level_bytes, compare, max_pixels):
     """Describe a .tri file: header, metadata, levels, bits per point.
 
@@ -523,7 +433,7 @@ def info(source, level_bytes, compare, max_pixels):
                f"offset {h.offset:g}, position grid {h.grid}")
     click.echo(f"header {layout.stream_start} bytes, stream {layout.stream_length} bytes, "
                f"chunks: {', '.join(bytes(k).decode('latin-1') for k, _ in h.chunks) or 'none'}")
-    _echo_metadata(metadata.read_metadata(h.chunks))
+    cli_output.echo_metadata(metadata.read_metadata(h.chunks))
     sizes = None
     if level_bytes:
         from . import decoder
@@ -543,38 +453,7 @@ def info(source, level_bytes, compare, max_pixels):
                f"{len(data)} bytes, {8 * len(data) / max(h.n_points, 1):.2f} bits/point, "
                f"{8 * len(data) / pixels:.4f} bpp")
     if compare:
-        _echo_comparison(data, compare, limit)
-
-
-def _echo_metadata(meta):
-    if meta.icc_profile is not None:
-        click.echo(f"ICC profile: {len(meta.icc_profile)} bytes")
-    if meta.orientation is not None:
-        click.echo(f"EXIF orientation: {meta.orientation}")
-    g = meta.georef
-    if g is not None:
-        crs = f"EPSG:{g.epsg}" if g.epsg is not None else (
-            f"WKT {g.wkt[:60]}{'...' if len(g.wkt) > 60 else ''}" if g.wkt else "no CRS")
-        a, b, c, d, e, f = g.transform
-        size = f"{a:g} x {e:g}" if b == 0 and d == 0 else f"({a:g}, {b:g}; {d:g}, {e:g})"
-        click.echo(f"georeferenced: {crs}, pixel size {size}, origin ({c:.10g}, {f:.10g})")
-    if meta.nodata is not None:
-        click.echo(f"voids: decoded as {meta.nodata:g}")
-
-
-def _echo_comparison(data, path, max_pixels):
-    """What the decoded file meets against the original: RMSE, PSNR, max error."""
-    from . import decoder, io, targets
-    original, _ = io.read_image(path, metadata_chunks=False)
-    decoded = decoder.decode(data, max_pixels=max_pixels)
-    if original.shape != decoded.shape or original.dtype != decoded.dtype:
-        raise ValueError(f"--compare image is {original.dtype} {original.shape}, the file "
-                         f"holds {decoded.dtype} {decoded.shape}: compare with the image "
-                         "it was encoded from")
-    peak = targets.peak(original.dtype, original)
-    reached = targets.measure(original, decoded, peak)
-    click.echo(f"RMSE {reached['rmse']:.4f}, PSNR {reached['psnr']:.2f} dB (peak "
-               f"{peak:g}), max error {reached['max_error']:g}")
+        cli_output.echo_comparison(data, compare, limit)
 
 
 @click.command(epilog=_TILE_EXAMPLES)
@@ -599,7 +478,7 @@ def _echo_comparison(data, path, max_pixels):
                    "tile set is written ([seam]).")
 @_SCHEDULER
 @_VERSION()
-@_one_line_errors
+@cli_output.one_line_errors
 def tile(source, output, tile, max_error, rmse, psnr, metric, levels, coarsen, verify,
          scheduler):
     """Encode a raster of any size (.npy, GeoTIFF, .zarr) as a set of crack-free .tri
@@ -609,7 +488,8 @@ def tile(source, output, tile, max_error, rmse, psnr, metric, levels, coarsen, v
                           coarsen=coarsen)
     from .tiles import TileSet, encode_tiles  # dask only for tile sets
     io.check_output(output)
-    with io.open_output(output) as out, _TileProgress(_show_progress(False)) as bar:
+    with io.open_output(output) as out, \
+            cli_output.TileProgress(cli_output.show_progress(False)) as bar:
         try:
             encode_tiles(source, out, options, tile=tile, levels=levels, scheduler=scheduler,
                          progress=bar.update)

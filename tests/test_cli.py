@@ -6,7 +6,7 @@ from click.testing import CliRunner
 from PIL import Image
 
 import codec
-from codec import cli
+from codec import cli, cli_output
 
 DATA = Path(__file__).parent / "data"
 
@@ -467,7 +467,7 @@ def test_quality_gives_larger_better_files_and_the_summary_its_psnr(runner, tmp_
 
 
 class _Recorder:
-    """Stands in for cli._Progress: what the bar was told."""
+    """Stands in for cli_output.Progress: what the bar was told."""
     made = []
 
     def __init__(self, label, length):
@@ -485,8 +485,8 @@ class _Recorder:
 
 
 def test_progress_reaches_its_end_for_one_file_and_for_jobs(runner, tmp_path, monkeypatch):
-    monkeypatch.setattr(cli, "_show_progress", lambda quiet: not quiet)
-    monkeypatch.setattr(cli, "_Progress", _Recorder)
+    monkeypatch.setattr(cli_output, "show_progress", lambda quiet: not quiet)
+    monkeypatch.setattr(cli_output, "Progress", _Recorder)
     _Recorder.made = []
     result = runner.invoke(cli.encode, [str(DATA / "moon-64.png"), "-o",
                                         str(tmp_path / "m.tri"), "--points", "60",
@@ -679,8 +679,8 @@ def test_info_reads_the_header_without_numba(tmp_path):
 
 
 def test_tile_progress_reaches_its_end(runner, tmp_path, monkeypatch):
-    monkeypatch.setattr(cli, "_show_progress", lambda quiet: not quiet)
-    monkeypatch.setattr(cli, "_Progress", _Recorder)
+    monkeypatch.setattr(cli_output, "show_progress", lambda quiet: not quiet)
+    monkeypatch.setattr(cli_output, "Progress", _Recorder)
     _Recorder.made = []
     out = tmp_path / "dem.tts"
     result = runner.invoke(cli.tile, [str(_small_dem(tmp_path)), "-o", str(out), "--tile",
