@@ -41,7 +41,9 @@ def layer(dem, tmp_path_factory):
     return grid, out
 
 
-def _read(out, z, x, y, lighting=True):
+def _read(out, z, x, y):
+    """A tile as quantized-mesh-tile reads it (with its normals if the layer has them)."""
+    lighting = "extensions" in json.loads((out / "layer.json").read_text())
     west, south, east, north = geographic.rectangle(z, x, y)
     tile = reader.TerrainTile(west=west, south=south, east=east, north=north)
     tile.fromBytesIO(io.BytesIO(gzip.decompress((out / str(z) / str(x) / f"{y}.terrain")
@@ -117,7 +119,10 @@ def _drawn_linearly(xy, heights, triangles, t):
 
 
 def test_every_tile_is_within_its_levels_bound_and_the_terrain_is_the_same_mesh(layer):
-    grid, out = layer
+    _check_meshes(*layer)
+
+
+def _check_meshes(grid, out):
     bounds = json.loads((out / "layer.json").read_text())["tri"]["maxError"]
     t = grid.tile
     for z in range(grid.max_zoom + 1):
@@ -163,7 +168,10 @@ def _edge(tile, side):
 
 
 def test_neighbours_share_identical_edge_vertices_at_every_level(layer):
-    grid, out = layer
+    assert _check_edges(*layer) >= 20
+
+
+def _check_edges(grid, out):
     pairs = 0
     for z in range(grid.max_zoom + 1):
         have = set(grid.tiles(z))
@@ -178,14 +186,23 @@ def test_neighbours_share_identical_edge_vertices_at_every_level(layer):
                 np.testing.assert_allclose(a[:, :2], b[:, :2], rtol=0, atol=1e-12)
                 np.testing.assert_allclose(a[:, 2], b[:, 2], rtol=0, atol=1e-3)
                 pairs += 1
-    assert pairs >= 20
+    return pairs
+
+
+def test_tiles_spanning_more_than_32767_steps_take_a_coarser_step():
+    # a tile of 3,000 m of heights at a bound of 0.1 m: steps of 0.05 m would be 60,000
+    targets = terrain.level_targets(0.1, (0.0, 4000.0), 3000.0)
+    assert targets.quantizer.step == pytest.approx(3000 / (32767 - 8))
+    assert targets.max_error == pytest.approx(0.1 - targets.quantizer.step / 2)
+    with pytest.raises(ValueError, match="cannot be held by quantized-mesh"):
+        terrain.level_targets(0.1, (0.0, 4000.0), 3000.0, shift=0.06)
 
 
 def test_normals_are_written_alike_on_shared_edges_and_point_up(layer):
     grid, out = layer
     z = grid.max_zoom
     (x, y), = [(x, y) for x, y in grid.tiles(z) if (x + 1, y) in grid.tiles(z)][:1]
-    left, right = _read(out, z, x, y, True), _read(out, z, x + 1, y, True)
+    left, right = _read(out, z, x, y), _read(out, z, x + 1, y)
     for tile in (left, right):
         normals = np.array(tile.vLight)
         assert normals.shape == (len(tile.u), 3)

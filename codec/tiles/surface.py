@@ -7,8 +7,9 @@ its footprint a height is the bilinear interpolation between pixel centres (clam
 the edge samples in the outer half pixel); a level whose grid is coarser than the DEM
 samples a pyramid of 2x2 means whose spacing is at most the level's, so that coarse
 tiles are not aliased. Outside the footprint the height is the nearest edge height
-tapered to 0 (the ellipsoid) over a width of half the footprint's larger side: no wall at
-the DEM's edge, and 0 far from it, as in the root tiles.
+tapered to 0 (the ellipsoid) over a width of half the footprint's larger side, or more
+where the taper would fall steeper than 1 in 4: no wall at the DEM's edge, and 0 far
+from it, as in the root tiles.
 
 Every height is a function of its grid point's longitude and latitude only, computed from
 the same integers by every tile that holds the point (`codec.tiles.geographic`): tiles
@@ -27,19 +28,28 @@ from . import geographic
 from .sources import as_source
 
 DEFAULT_TILE = 64  # Cesium's own heightmap tiles are 65 samples a side
+TAPER_SLOPE = 0.25  # the taper outside a DEM falls at most 1 in 4 (14 degrees)
+METRES_PER_DEGREE = WGS84_A * math.pi / 180  # of latitude, near enough for the taper
 
 
 @dataclass(frozen=True)
 class Footprint:
     """Where a north-up EPSG:4326 DEM is: its top-left corner, degrees per pixel and
-    size, and the taper width outside it (degrees)."""
+    size, and the widths (degrees) the taper outside it takes at least: ``half``, half
+    the footprint's larger side, and ``steepest``, the width over which the DEM's highest
+    height falls by at most `TAPER_SLOPE`."""
     west: float
     north: float
     dx: float
     dy: float
     width: int
     height: int
-    taper: float
+    half: float
+    steepest: float
+
+    @property
+    def taper(self):
+        return max(self.half, self.steepest)
 
     @property
     def bounds(self):
@@ -168,7 +178,8 @@ def load(dem, georef=None):
     if mask.any():
         heights = voids.fill(heights, mask)
     h, w = heights.shape
-    footprint = Footprint(c, f, a, -e, w, h, max(a * w, -e * h) / 2)
+    steepest = math.pi * float(np.abs(heights).max()) / (2 * TAPER_SLOPE * METRES_PER_DEGREE)
+    footprint = Footprint(c, f, a, -e, w, h, max(a * w, -e * h) / 2, steepest)
     west, south, east, north = footprint.bounds
     if west + a / 2 < -180 or east - a / 2 > 180 or south - e / 2 < -90 or \
             north + e / 2 > 90:  # the outer pixel centres (e < 0)
@@ -218,12 +229,14 @@ def grid_normals(grid, px, py, lons, lats, spacing):
     return normal / np.linalg.norm(normal, axis=1, keepdims=True)
 
 
-def slope_bound(footprint, pixels, p):
-    """Metres per degree of longitude plus per degree of latitude that the surface
-    sampled from pyramid level ``p`` (``pixels``) rises at most: its bilinear slopes and
-    the taper's."""
+def slope_bound(footprint, pixels, p, spacing):
+    """Metres per degree of longitude plus per degree of latitude that a level's surface,
+    sampled from pyramid level ``p`` (``pixels``) every ``spacing`` degrees, rises at
+    most: its bilinear slopes and the taper's, and no more than its whole height range
+    over one spacing."""
     fp = footprint
     rise_x = np.abs(np.diff(pixels, axis=1)).max(initial=0.0) / (fp.dx * (1 << p))
     rise_y = np.abs(np.diff(pixels, axis=0)).max(initial=0.0) / (fp.dy * (1 << p))
     taper = np.abs(pixels).max() * math.pi / (2 * fp.taper)
-    return rise_x + rise_y + 2 * taper
+    span = max(float(pixels.max()), 0.0) - min(float(pixels.min()), 0.0)
+    return min(rise_x + rise_y + 2 * taper, 2 * span / spacing)

@@ -22,7 +22,6 @@ import math
 import os
 import shutil
 import tempfile
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -30,7 +29,7 @@ from .. import decoder
 from ..options import TileOptions
 from ..export.terrain import QUANTIZED, tile_bytes
 from . import geographic, surface
-from .encode import Targets, encode_tile, make_targets
+from .encode import encode_tile, make_targets
 from .layout import MAX_TILE
 from .surface import DEFAULT_TILE
 
@@ -113,22 +112,17 @@ class TerrainGrid:
     def heights(self, z, x, y, margin=0):
         """float32 ``(T + 1 + 2 margin)`` square: tile ``(x, y)``'s heights, row 0 north
         (column ``i`` at ``west + i * (east - west) / T``), ``margin`` more a side."""
-        return _heights(self.footprint, self.patch(z, x, y, margin), z, x, y, self.tile,
-                        margin)
+        window, row0, col0, p = self.patch(z, x, y, margin)
+        return self.footprint.sample(window, row0, col0, p,
+                                     geographic.grid_columns(z, x, self.tile, margin),
+                                     geographic.grid_rows(z, y, self.tile, margin))
 
     def uv_shift(self, z):
         """Metres a height of level ``z`` can move when quantized-mesh rounds a vertex to
         its u, v (half of 1/32767 of the tile each way) on the level's steepest slopes."""
         p = surface.pyramid_level(self.footprint, z, self.tile)
         return geographic.tile_degrees(z) / (2 * QUANTIZED) * surface.slope_bound(
-            self.footprint, self._level(p), p)
-
-
-def _heights(footprint, patch, z, x, y, tile, margin):
-    window, row0, col0, p = patch
-    return footprint.sample(window, row0, col0, p,
-                            geographic.grid_columns(z, x, tile, margin),
-                            geographic.grid_rows(z, y, tile, margin))
+            self.footprint, self._level(p), p, geographic.spacing(z, self.tile))
 
 
 def level_max_error(max_error, z, max_zoom, coarsen=2.0):
@@ -136,48 +130,41 @@ def level_max_error(max_error, z, max_zoom, coarsen=2.0):
     return max_error * coarsen ** (max_zoom - z)
 
 
-@dataclass(frozen=True)
-class LevelCode:
-    """How a level's tiles are coded: the .tri targets (shared by the level, so that
-    shared edges refine alike) and ``lattice``, the .terrain heights' step in .tri steps
-    (1 when the level's heights span at most 32767 steps: quantized-mesh then holds every
-    .tri height exactly)."""
-    targets: Targets
-    lattice: int
+def level_targets(bound, height_range, tile_span, shift=0.0):
+    """The .tri targets of a level (one for all its tiles, so that shared edges refine
+    alike) whose meshes, drawn linearly as a globe draws them, are within ``bound`` of
+    the level's grids (heights in ``height_range``, each tile's within ``tile_span``).
 
-
-def level_code(bound, height_range, shift=0.0):
-    """The `LevelCode` whose meshes, drawn linearly as a globe draws them, are within
-    ``bound`` of the level's grid: the .tri step is ``bound / STEP_FRACTION`` and the
+    The step is ``bound / STEP_FRACTION``, or coarser where a tile's heights would span
+    more than 32767 steps (quantized-mesh then holds every .tri height exactly); the
     decoded picture (the mesh rounded to the step) is held to ``bound`` less half a step
-    (the rounding), half a lattice step past one (the .terrain's coarser heights) and
-    ``shift`` (metres the .terrain's u, v rounding can move a height)."""
-    lo, hi = height_range
-    step = bound / STEP_FRACTION
-    lattice = max(1, math.ceil(((hi - lo) / step + 2) / QUANTIZED))
-    target = bound - lattice * step / 2 - shift
+    (the rounding) and ``shift`` (metres the .terrain's u, v rounding can move a height).
+    """
+    step = max(bound / STEP_FRACTION, tile_span / (QUANTIZED - 8))
+    target = bound - step / 2 - shift
     if not target > 0:
-        raise ValueError(f"a bound of {bound:g} m cannot be held: quantized-mesh's u, v "
-                         f"rounding alone moves heights by up to {shift:g} m on this DEM's "
-                         "slopes; give a larger max_error or a smaller max_zoom")
+        raise ValueError(f"a bound of {bound:g} m cannot be held by quantized-mesh: a tile "
+                         f"spans {tile_span:g} m of heights (15 bits: steps of {step:g} m) "
+                         f"and its u, v rounding moves heights by up to {shift:g} m on this "
+                         "DEM's slopes; give a larger max_error or a smaller max_zoom")
     coded = make_targets(np.float32, 1, [height_range], TileOptions(max_error=step))
-    return LevelCode(dataclasses.replace(coded, max_error=target), lattice)
+    return dataclasses.replace(coded, max_error=target)
 
 
-def encode_terrain_tile(footprint, patch, z, x, y, tile, code, normals):
-    """``(tri bytes, gzip-compressed quantized-mesh bytes)`` of one tile."""
-    grid = _heights(footprint, patch, z, x, y, tile, 1 if normals else 0)
-    core = grid[1:-1, 1:-1] if normals else grid
-    tri = encode_tile(core, code.targets, tile * tile)
+def encode_terrain_tile(heights, z, x, y, targets, normals):
+    """``(tri bytes, gzip-compressed quantized-mesh bytes)`` of one tile from its heights
+    (`TerrainGrid.heights`, with one point of margin if ``normals``)."""
+    margin = 1 if normals else 0
+    tile = heights.shape[0] - 1 - 2 * margin
+    core = heights[margin:tile + 1 + margin, margin:tile + 1 + margin]
+    tri = encode_tile(core, targets, tile * tile)
     points, values, triangles = decoder.decode_mesh(tri, strict=True)
-    q = code.targets.quantizer
+    q = targets.quantizer
     steps = np.rint((values[:, 0].astype(np.float64) - q.offset) / q.step).astype(np.int64)
-    lattice = np.floor(steps / code.lattice + 0.5).astype(np.int64)
-    low = int(lattice.min())
-    spread = QUANTIZED // max(int(lattice.max()) - low, 1)
-    unit = q.step * code.lattice
-    bottom = q.offset + low * unit
-    height_range = (bottom, bottom + QUANTIZED / spread * unit)
+    low = int(steps.min())
+    spread = QUANTIZED // max(int(steps.max()) - low, 1)
+    bottom = q.offset + low * q.step  # heights on the level's lattice: shared ones alike
+    height_range = (bottom, bottom + QUANTIZED / spread * q.step)
     px, py = points[:, 0].astype(np.int64), points[:, 1].astype(np.int64)
     u = (2 * px * QUANTIZED + tile) // (2 * tile)  # i * 32767 / T rounded half up
     v = (2 * (tile - py) * QUANTIZED + tile) // (2 * tile)
@@ -189,9 +176,9 @@ def encode_terrain_tile(footprint, patch, z, x, y, tile, code, normals):
     vertex_normals = None
     if normals:
         vertex_normals = surface.grid_normals(
-            grid, px, py, geographic.grid_columns(z, x, tile)[px],
+            heights, px, py, geographic.grid_columns(z, x, tile)[px],
             geographic.grid_rows(z, y, tile)[py], geographic.spacing(z, tile))
-    mesh = tile_bytes(geographic.rectangle(z, x, y), u, v, (lattice - low) * spread,
+    mesh = tile_bytes(geographic.rectangle(z, x, y), u, v, (steps - low) * spread,
                       height_range, faces, vertex_normals)
     return tri, gzip.compress(mesh, compresslevel=9, mtime=0)
 
@@ -231,13 +218,12 @@ def write_terrain(dem, out_dir, *, max_error, tile=DEFAULT_TILE, max_zoom=None,
         dem, georef=georef, tile=tile, max_zoom=max_zoom)
     bounds = [level_max_error(options.max_error, z, grid.max_zoom, options.coarsen)
               for z in range(grid.max_zoom + 1)]
-    codes = [level_code(b, grid.height_range, grid.uv_shift(z)) for z, b in enumerate(bounds)]
     parent = os.path.dirname(os.path.abspath(out_dir))
     os.makedirs(parent, exist_ok=True)
     staging = tempfile.mkdtemp(prefix=f".{os.path.basename(out_dir)}.", dir=parent)
     try:
         os.chmod(staging, 0o755)  # mkdtemp's 0700 would hide the layer from a web server
-        _write_tiles(grid, codes, normals, scheduler, staging, progress)
+        _write_tiles(grid, bounds, normals, scheduler, staging, progress)
         with open(os.path.join(staging, "layer.json"), "w") as f:
             json.dump(layer_json(grid, bounds, normals), f, indent=1)
         if os.path.isdir(out_dir):
@@ -249,23 +235,30 @@ def write_terrain(dem, out_dir, *, max_error, tile=DEFAULT_TILE, max_zoom=None,
     return grid
 
 
-def _write_tiles(grid, codes, normals, scheduler, out_dir, progress):
-    """Encode every tile (serially or on ``scheduler``) and write its two files."""
+def plan(grid, bounds, normals, call):
+    """Every tile's task, level by level, as ``call(encode_terrain_tile, ...)`` results:
+    the heights of a level are sampled here (its targets need their spans), then its
+    tiles' calls are made (run as they are asked for in the serial loop, graph nodes for
+    Dask)."""
     margin = 1 if normals else 0
+    for z in range(grid.max_zoom + 1):
+        heights = [grid.heights(z, x, y, margin) for x, y in grid.tiles(z)]
+        core = (slice(margin, grid.tile + 1 + margin),) * 2
+        span = max(float(np.ptp(h[core])) for h in heights)
+        targets = level_targets(bounds[z], grid.height_range, span, grid.uv_shift(z))
+        for (x, y), h in zip(grid.tiles(z), heights):
+            yield call(encode_terrain_tile, h, z, x, y, targets, normals)
+
+
+def _write_tiles(grid, bounds, normals, scheduler, out_dir, progress):
+    """Encode every tile (serially or on ``scheduler``) and write its two files."""
     names = [(z, x, y) for z in range(grid.max_zoom + 1) for x, y in grid.tiles(z)]
-
-    def tasks(call):
-        for z, x, y in names:
-            yield call(encode_terrain_tile, grid.footprint, grid.patch(z, x, y, margin), z,
-                       x, y, grid.tile, codes[z], normals)
-
     if scheduler is None:
-        results = tasks(lambda f, *a: f(*a))
-        _save(names, results, out_dir, progress)
+        _save(names, plan(grid, bounds, normals, lambda f, *a: f(*a)), out_dir, progress)
         return
     from .cluster import client_for, dask_calls, run_in_order
-    call, _ = dask_calls(None)  # no source: each task is given its heights' window
-    graph = list(tasks(call))
+    call, _ = dask_calls(None)  # no source: each task is given its tile's heights
+    graph = list(plan(grid, bounds, normals, call))
     with client_for(scheduler) as client:
         _save(names, run_in_order(client, graph), out_dir, progress)
 
