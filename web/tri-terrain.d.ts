@@ -23,10 +23,10 @@ export interface QuantizedTile {
   northIndices: IndexArray;
 }
 
-/** The quantized-mesh form of one tile's mesh (one channel of heights in metres), its
- * heights on the lattice of the file's `step` and `offset` (`readHeader`): exact unless
- * the tile spans over 32767 steps. */
-export function quantizeTile(mesh: Mesh, lattice: { step: number; offset: number }): QuantizedTile;
+/** The quantized-mesh form of one tile's mesh (one channel of heights in metres), as its
+ * .terrain holds it: heights `offset + step * coded` (`readHeader`'s step and offset)
+ * rounded to `lattice` steps (layer.json's "tri"."lattice"[z]; default 1: exact). */
+export function quantizeTile(mesh: Mesh, header: { step: number; offset: number }, lattice?: number): QuantizedTile;
 
 /** layer.json's `available` as [level, startX, startY, endX, endY] with y counted from the
  * north (Cesium's tiling scheme), not from the south (TMS). */

@@ -16,51 +16,49 @@ export const QUANTIZED_MAX = 32767;
  * estimate here makes both providers refine to the same tiles in the same view. */
 const ESTIMATE_WIDTH = 65;
 
-/** The height lattice of a tile whose heights are offset + step * c (c: the coded
- * integers lo..hi): quantized height q stands for c = base + q * 2**k, k the least
- * (negative: finer than the coded step) that fits hi in 15 bits. For k <= 0 every height
- * is exact; base is a multiple of 2**k, so tiles of one lattice round a shared vertex
- * alike. {base, unit: 2**k} in coded units. */
-function heightLattice(lo, hi) {
-  if (hi === lo) return { base: lo, unit: 1 };
-  for (let k = Math.ceil(Math.log2((hi - lo) / QUANTIZED_MAX)) - 1; ; k++) {
-    const unit = 2 ** k;
-    const base = k > 0 ? Math.floor(lo / unit) * unit : lo;
-    if (Math.round((hi - base) / unit) <= QUANTIZED_MAX) return { base, unit };
-  }
-}
-
 /**
  * The quantized-mesh form of a decoded tile mesh (tri.js `decodeMesh`; `step`, `offset`
- * of its header): vertex i at grid column x, row y (row 0 north) becomes u = x * 32767 /
- * (width - 1) and v = (height - 1 - y) * 32767 / (height - 1), rounded; its height on the
- * lattice of `heightLattice` (exact unless the tile spans over 32767 coded steps), between
- * minimumHeight and maximumHeight (which may span up to twice the tile's heights).
- * Triangles come out counter-clockwise seen from above (u east, v north), as Cesium draws
- * front faces. Edge lists (west, east sorted south to north; south, north west to east)
- * are the vertices on each border, where Cesium hangs its skirts.
+ * of its header), as codec.tiles.terrain writes the tile's .terrain: vertex i at grid
+ * column x, row y (row 0 north) becomes u = x * 32767 / (width - 1) and v = (height - 1 -
+ * y) * 32767 / (height - 1), rounded half up. Its height offset + step * c (c: its coded
+ * integer) goes to the level's `lattice` (layer.json "tri"."lattice"[z]: .terrain height
+ * steps in .tri steps; 1 keeps every height exact): L = c / lattice rounded half up, the
+ * same in every tile of the level, so shared vertices agree. Quantized height (L - Lmin) *
+ * spread, spread = floor(32767 / (Lmax - Lmin)): minimumHeight .. maximumHeight span at
+ * most twice the tile's heights. Triangles come out counter-clockwise seen from above (u
+ * east, v north), as Cesium draws front faces. Edge lists (west, east sorted south to
+ * north; south, north west to east) are the vertices on each border, where Cesium hangs
+ * its skirts.
  */
-export function quantizeTile(mesh, { step, offset }) {
+export function quantizeTile(mesh, { step, offset }, lattice = 1) {
+  if (!Number.isInteger(lattice) || lattice < 1) throw new Error(`a height lattice is a whole number of steps >= 1, not ${lattice}`);
   const { width, height, points, values, coded, triangles } = mesh;
   if (mesh.channels !== 1) throw new Error(`a terrain tile has one channel of heights, not ${mesh.channels}`);
   if (width < 2 || height < 2) throw new Error(`a ${width}x${height} terrain tile has no triangles`);
   const count = points.length / 2;
+  const levels = new Float64Array(count);
   let lo = Infinity;
   let hi = -Infinity;
   for (let i = 0; i < count; i++) {
     if (!Number.isFinite(values[i])) throw new Error(`terrain tile vertex ${i} has height ${values[i]}`);
-    if (coded[i] < lo) lo = coded[i];
-    if (coded[i] > hi) hi = coded[i];
+    levels[i] = Math.floor(coded[i] / lattice + 0.5);
+    if (levels[i] < lo) lo = levels[i];
+    if (levels[i] > hi) hi = levels[i];
   }
-  const { base, unit } = heightLattice(lo, hi);
+  if (hi - lo > QUANTIZED_MAX) {
+    throw new Error(`the tile's heights span ${hi - lo} lattice steps, over quantized-mesh's ${QUANTIZED_MAX}: layer.json's "tri"."lattice" is too fine`);
+  }
+  const spread = Math.floor(QUANTIZED_MAX / Math.max(hi - lo, 1));
   const quantizedVertices = new Uint16Array(3 * count);
   for (let i = 0; i < count; i++) {
-    quantizedVertices[i] = Math.round((points[2 * i] * QUANTIZED_MAX) / (width - 1));
-    quantizedVertices[count + i] = Math.round(((height - 1 - points[2 * i + 1]) * QUANTIZED_MAX) / (height - 1));
-    quantizedVertices[2 * count + i] = Math.round((coded[i] - base) / unit);
+    // x * 32767 / (width - 1) rounded half up, in integers (as the writer rounds)
+    quantizedVertices[i] = Math.floor((2 * points[2 * i] * QUANTIZED_MAX + width - 1) / (2 * (width - 1)));
+    quantizedVertices[count + i] = Math.floor((2 * (height - 1 - points[2 * i + 1]) * QUANTIZED_MAX + height - 1) / (2 * (height - 1)));
+    quantizedVertices[2 * count + i] = (levels[i] - lo) * spread;
   }
-  const minimumHeight = offset + step * base;
-  const maximumHeight = minimumHeight + step * unit * QUANTIZED_MAX;
+  const unit = step * lattice;
+  const minimumHeight = offset + lo * unit;
+  const maximumHeight = minimumHeight + (QUANTIZED_MAX / spread) * unit;
   const IndexArray = count >= 65536 ? Uint32Array : Uint16Array;  // Cesium's IndexDatatype rule
   const indices = new IndexArray(triangles.length);
   // tri.js turns its triangles counter-clockwise in image coordinates (y down): flipping
@@ -173,6 +171,7 @@ export class TriTerrainProvider {
     this._Cesium = Cesium;
     this._resource = resource;
     this._templates = triTemplates(layer);
+    this._lattice = layer.tri.lattice;  // per level; absent: every height exact
     this._version = layer.version === undefined ? '' : String(layer.version);
     this._tilingScheme = new Cesium.GeographicTilingScheme({
       numberOfLevelZeroTilesX: 2, numberOfLevelZeroTilesY: 1, ellipsoid: ellipsoid ?? Cesium.Ellipsoid.default,
@@ -234,7 +233,7 @@ export class TriTerrainProvider {
   /** A Cesium.QuantizedMeshTerrainData of the .tri bytes of tile (x, y, level). */
   terrainData(bytes, x, y, level) {
     const C = this._Cesium;
-    const tile = quantizeTile(decodeMesh(bytes, { strict: true }), readHeader(bytes));
+    const tile = quantizeTile(decodeMesh(bytes, { strict: true }), readHeader(bytes), this._lattice?.[level] ?? 1);
     const ellipsoid = this._tilingScheme.ellipsoid;
     const rectangle = this._tilingScheme.tileXYToRectangle(x, y, level);
     const count = tile.quantizedVertices.length / 3;

@@ -2,15 +2,18 @@
 // its triangles' winding and edge lists, layer.json's availability (TMS y to Cesium's y),
 // tile URLs, and the provider with the real cesium package (its Node build): tiles
 // fetched from a local layer, QuantizedMeshTerrainData heights at the vertices, child
-// masks, and sampleTerrainMostDetailed.
+// masks, and sampleTerrainMostDetailed. On a layer of codec.tiles.terrain
+// (testing/terrain_layer.py): every tile through TriTerrainProvider is the mesh
+// CesiumTerrainProvider reads from its .terrain, and neighbours agree on their edges.
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
-import { mkdtempSync, mkdirSync, readFileSync, rmSync, writeFileSync } from 'node:fs';
+import { mkdtempSync, mkdirSync, readFileSync, readdirSync, rmSync, writeFileSync } from 'node:fs';
 import { createRequire } from 'node:module';
 import os from 'node:os';
 import path from 'node:path';
 import { ROOT } from '../testing/python.mjs';
 import { startServer } from '../serve.mjs';
+import { writeLayer } from '../testing/globe.mjs';
 import { decodeMesh, readHeader } from '../tri.js';
 import { QUANTIZED_MAX, TriTerrainProvider, availableRanges, quantizeTile, tileUrl } from '../tri-terrain.js';
 
@@ -41,11 +44,11 @@ test('a 3x3 tile: u, v from the grid (row 0 north), heights exact on the file\'s
     triangles: Uint32Array.from([0, 3, 2, 0, 1, 3]),
   };
   const tile = quantizeTile(mesh, { step: 50, offset: 100 });
-  // 4 coded steps of 50 m: a quantized step of 50 / 2**12 m
-  assert.deepEqual([...tile.quantizedVertices], [0, 32767, 0, 16384, 32767, 32767, 0, 16384, 0, 16384, 8192, 12288]);
+  // 4 coded steps of 50 m, spread over 15 bits: 8191 quantized steps each
+  assert.deepEqual([...tile.quantizedVertices], [0, 32767, 0, 16384, 32767, 32767, 0, 16384, 0, 32764, 16382, 24573]);
   assert.equal(tile.minimumHeight, 100);
-  assert.equal(tile.maximumHeight, 100 + (50 / 4096) * 32767);
-  assert.deepEqual([0, 1, 2, 3].map((i) => heightOf(tile, i)), [100, 300, 200, 250]);
+  assert.equal(tile.maximumHeight, 100 + (32767 / 8191) * 50);
+  [100, 300, 200, 250].forEach((h, i) => assert.ok(Math.abs(heightOf(tile, i) - h) < 1e-9, `vertex ${i}`));
   assert.ok(tile.indices instanceof Uint16Array);
   assert.ok(area(tile, 0) > 0 && area(tile, 1) > 0);
   assert.deepEqual([...tile.westIndices], [2, 0]);  // south to north
@@ -57,14 +60,14 @@ test('a 3x3 tile: u, v from the grid (row 0 north), heights exact on the file\'s
 const square = (coded) => ({ width: 2, height: 2, channels: 1, points: Int32Array.from([0, 0, 1, 0, 0, 1, 1, 1]),
   values: Float32Array.from(coded), coded: Int32Array.from(coded), triangles: Uint32Array.from([0, 3, 2, 0, 1, 3]) });
 
-test('over 32767 coded steps a tile rounds to a coarser lattice, aligned so that neighbours agree on shared vertices', () => {
-  const a = quantizeTile(square([5, 100005, 50003, 7]), { step: 1, offset: 0 });
-  const b = quantizeTile(square([10, 100010, 50003, 90000]), { step: 1, offset: 0 });
-  assert.equal(a.maximumHeight - a.minimumHeight, 4 * 32767);  // 4 coded steps a quantized step
-  assert.equal(heightOf(a, 2), 50004);
-  assert.equal(heightOf(b, 2), 50004);
-  assert.equal(heightOf(a, 3), 8);
-  for (let i = 0; i < 4; i++) assert.ok(Math.abs(heightOf(a, i) - [5, 100005, 50003, 7][i]) <= 2);
+test('a coarser lattice (layer.json\'s, past 32767 steps a tile) rounds heights alike in every tile', () => {
+  const a = quantizeTile(square([5, 100005, 50003, 7]), { step: 1, offset: 0 }, 4);
+  const b = quantizeTile(square([10, 100010, 50003, 90000]), { step: 1, offset: 0 }, 4);
+  assert.deepEqual([0, 1, 2, 3].map((i) => heightOf(a, i)), [4, 100004, 50004, 8]);  // 4 steps a lattice step
+  assert.equal(heightOf(b, 2), 50004);  // the shared vertex, as in tile a
+  assert.throws(() => quantizeTile(square([5, 100005, 50003, 7]), { step: 1, offset: 0 }),
+    /span 100000 lattice steps, over quantized-mesh's 32767: layer.json's "tri"."lattice" is too fine/);
+  assert.throws(() => quantizeTile(square([5, 6, 7, 8]), { step: 1, offset: 0 }, 0.5), /whole number of steps >= 1, not 0.5/);
 });
 
 test('a flat tile quantizes every height to 0; bad tiles are refused with a message', () => {
@@ -206,4 +209,77 @@ test('fromUrl refuses a layer without .tri tiles, another projection, no Cesium'
     writeFileSync(path.join(dir, 'layer.json'), JSON.stringify(LAYER));
   }
   await assert.rejects(TriTerrainProvider.fromUrl(server.url, {}), /needs Cesium: pass options.Cesium/);
+});
+
+/** A tile's vertices by their u, v ("u,v": quantized height), its triangles (as u, v
+ * triples from the smallest corner on, sorted), its four edges (sorted u, v keys). */
+function meshOf(data) {
+  const q = data._quantizedVertices;
+  const n = q.length / 3;
+  const key = (i) => `${q[i]},${q[n + i]}`;
+  const heights = new Map([...Array(n).keys()].map((i) => [key(i), q[2 * n + i]]));
+  const triangles = [];
+  for (let k = 0; k < data._indices.length; k += 3) {
+    const corners = [0, 1, 2].map((c) => key(data._indices[k + c]));
+    const r = corners.indexOf([...corners].sort()[0]);
+    triangles.push([...corners.slice(r), ...corners.slice(0, r)].join(' '));
+  }
+  const edges = ['_westIndices', '_southIndices', '_eastIndices', '_northIndices'].map((e) => [...data[e]].map(key).sort());
+  return { heights, triangles: triangles.sort(), edges };
+}
+
+test('a codec.tiles.terrain layer: each .tri tile is its .terrain mesh; neighbours share edge heights', async (t) => {
+  const home = mkdtempSync(path.join(os.tmpdir(), 'tri-terrain-layer-'));
+  t.after(() => rmSync(home, { recursive: true, force: true }));
+  const layerDir = path.join(home, 'layer');
+  const { maxZoom } = writeLayer(layerDir, ['--samples', '0']);
+  const layerServer = await startServer({ root: layerDir });
+  t.after(() => layerServer.close());
+  const tri = await TriTerrainProvider.fromUrl(layerServer.url, { Cesium });
+  const quantized = await Cesium.CesiumTerrainProvider.fromUrl(layerServer.url);
+  const tiles = new Map();  // "z/x/y" (y from the north) -> terrain data
+  let compared = 0;
+  for (const z of readdirSync(layerDir).filter((d) => /^\d+$/.test(d)).map(Number)) {
+    for (const x of readdirSync(path.join(layerDir, String(z))).map(Number)) {
+      for (const name of readdirSync(path.join(layerDir, String(z), String(x))).filter((f) => f.endsWith('.tri'))) {
+        const y = (1 << z) - 1 - Number(name.split('.')[0]);
+        const [ours, theirs] = [await tri.requestTileGeometry(x, y, z), await quantized.requestTileGeometry(x, y, z)];
+        const [a, b] = [meshOf(ours), meshOf(theirs)];
+        assert.deepEqual(a.heights, b.heights, `${z}/${x}/${y}: vertices or heights`);
+        assert.deepEqual(a.triangles, b.triangles, `${z}/${x}/${y}: triangles`);
+        assert.deepEqual(a.edges, b.edges, `${z}/${x}/${y}: edges`);
+        assert.equal(Math.fround(ours._minimumHeight), theirs._minimumHeight);
+        assert.equal(Math.fround(ours._maximumHeight), theirs._maximumHeight);
+        // the children that exist: south-west, south-east, north-west, north-east (Cesium's own
+        // provider reports none under level maxzoom - 1: its availability stops at maxzoom)
+        const children = [[0, 1], [1, 1], [0, 0], [1, 0]].map(([dx, dy], bit) => (tri.getTileDataAvailable(2 * x + dx, 2 * y + dy, z + 1) ? 1 << bit : 0));
+        assert.equal(ours.childTileMask, children.reduce((m, b) => m | b, 0), `${z}/${x}/${y}: child mask`);
+        if (z < maxZoom - 1) assert.equal(ours.childTileMask, theirs.childTileMask);
+        tiles.set(`${z}/${x}/${y}`, ours);
+        compared++;
+      }
+    }
+  }
+  assert.ok(compared >= 20, `${compared} tiles`);
+  // shared edges: the east edge of (x, y) and the west edge of (x + 1, y); the south edge of
+  // (x, y) and the north edge of (x, y + 1) (y from the north): the same heights, in metres
+  let shared = 0;
+  const edge = (data, which) => {
+    const q = data._quantizedVertices;
+    const n = q.length / 3;
+    const along = which === '_westIndices' || which === '_eastIndices' ? n : 0;  // v, or u
+    return new Map([...data[which]].map((i) => [q[along + i], heightOf({ ...data, quantizedVertices: q,
+      minimumHeight: data._minimumHeight, maximumHeight: data._maximumHeight }, i)]));
+  };
+  for (const [name, data] of tiles) {
+    const [z, x, y] = name.split('/').map(Number);
+    for (const [other, mine, theirs] of [[`${z}/${x + 1}/${y}`, '_eastIndices', '_westIndices'], [`${z}/${x}/${y + 1}`, '_southIndices', '_northIndices']]) {
+      if (!tiles.has(other)) continue;
+      const [a, b] = [edge(data, mine), edge(tiles.get(other), theirs)];
+      assert.deepEqual([...a.keys()].sort(), [...b.keys()].sort(), `${name} / ${other}: edge vertices`);
+      for (const [at, h] of a) assert.ok(Math.abs(h - b.get(at)) < 1e-6, `${name} / ${other} at ${at}: ${h} m, ${b.get(at)} m`);
+      shared++;
+    }
+  }
+  assert.ok(shared >= 10, `${shared} shared edges`);
 });
