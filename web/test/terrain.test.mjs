@@ -282,4 +282,5 @@ test('a codec.tiles.terrain layer: each .tri tile is its .terrain mesh; neighbou
     }
   }
   assert.ok(shared >= 10, `${shared} shared edges`);
+  console.log(`# ${compared} tiles, ${shared} shared edges`);
 });
