@@ -267,3 +267,30 @@ def least_squares_values(points, triangles, image):
             l1 = orient(points[c], points[a], (x, y)) / d
             design[y * width + x, [a, b, c]] += [l0, l1, 1 - l0 - l1]
     return np.linalg.lstsq(design, image.reshape(-1, channels), rcond=None)[0]
+
+
+def region_least_squares(points, triangles, region, values, free, image):
+    """The values of the vertices ``free`` minimising the plane SSE over the pixels that
+    the triangles ``triangles[region]`` own in the triangulation ``triangles``, the other
+    vertices at ``values``, from the dense design matrix: ``(free values, squared error)``."""
+    height, width, channels = image.shape
+    own = owners(points, triangles, width, height)
+    column = {int(u): k for k, u in enumerate(free)}
+    design, target = [], []
+    for y, x in zip(*np.nonzero(np.isin(own, region))):
+        t = triangles[own[y, x]]
+        d = orient(*(points[i] for i in t))
+        a, b, c = (points[i] for i in t)
+        l0 = orient(b, c, (x, y)) / d
+        l1 = orient(c, a, (x, y)) / d
+        row, rest = np.zeros(len(free)), image[y, x].astype(np.float64)
+        for i, weight in zip(t, (l0, l1, 1 - l0 - l1)):
+            if int(i) in column:
+                row[column[int(i)]] += weight
+            else:
+                rest = rest - weight * values[i]
+        design.append(row)
+        target.append(rest)
+    design, target = np.array(design), np.array(target)
+    solution = np.linalg.lstsq(design, target, rcond=None)[0]
+    return solution, float(((design @ solution - target) ** 2).sum())
