@@ -25,16 +25,18 @@ a time until the decoded output meets the targets (the colour transform and roun
 leave a target unmet)."""
 
 
+FIXED_PEAKS = {np.dtype(np.uint8): 255.0, np.dtype(np.uint16): 65535.0}
+"""The PSNR peak of 8/16-bit samples; other types take their data range (`peak`)."""
+
+
 def peak(dtype, image):
-    """PSNR peak: 255 or 65535 for 8/16-bit samples, the data range otherwise.
+    """PSNR peak: `FIXED_PEAKS` for 8/16-bit samples, the data range otherwise.
 
     The range is taken in float64: an int16 range past 32767 would wrap in int16.
     """
-    dtype = np.dtype(dtype)
-    if dtype == np.uint8:
-        return 255.0
-    if dtype == np.uint16:
-        return 65535.0
+    fixed = FIXED_PEAKS.get(np.dtype(dtype))
+    if fixed is not None:
+        return fixed
     arr = np.asarray(image)
     return float(arr.max()) - float(arr.min()) or 1.0
 

@@ -141,6 +141,15 @@ def test_colour_tiles_meet_psnr():
     assert 10 * np.log10(255 ** 2 / mse) >= 38
 
 
+def test_psnr_on_a_type_of_no_fixed_peak_takes_the_rasters_range():
+    dem = (_dem(40, 45) * 10).astype(np.int16)  # peak: the range, 1,338
+    ts = _open(_encode(dem, tile=16, psnr=45, levels=1))
+    err = ts.read().astype(np.float64) - dem
+    peak = float(dem.max()) - float(dem.min())
+    assert 10 * np.log10(peak ** 2 / np.mean(err ** 2)) >= 45
+    assert np.sqrt(np.mean(err ** 2)) > 255 / 10 ** (45 / 20)  # not held to a peak of 255
+
+
 def test_bad_options_and_files():
     dem = _dem(20, 20)
     with pytest.raises(ValueError, match="error target"):

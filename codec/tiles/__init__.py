@@ -48,8 +48,8 @@ def encode_tiles(raster, out, options=None, *, tile=DEFAULT_TILE, levels=None, g
         Pyramid levels (level ``l`` is every ``2**l``-th sample); by default down to the
         level of one tile.
     max_error, rmse, psnr : float
-        Targets over the whole raster (at least one); PSNR's peak is 255 or 65535 for
-        8/16-bit samples, the raster's range otherwise.
+        Targets over the whole raster (at least one; all given hold, `codec.targets`);
+        PSNR's peak is 255 or 65535 for 8/16-bit samples, the raster's range otherwise.
     coarsen : float
         Level ``l`` of the pyramid is held to the targets times ``coarsen ** l`` (an RMSE
         for a PSNR): by default (`codec.options.DEFAULT_COARSEN`) the error doubles with

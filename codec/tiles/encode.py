@@ -217,7 +217,8 @@ def plan(layout, source, options, call, window):
     dtype = layout.dtype
     ranges = []
     nodata = source.nodata
-    if dtype.kind == "f" or (options.psnr is not None and dtype not in (np.uint8, np.uint16)):
+    # the windows' ranges: a float raster's quantizer, a PSNR's peak on other types than 8/16-bit
+    if dtype.kind == "f" or (options.psnr is not None and dtype not in target_rules.FIXED_PEAKS):
         rows, cols = layout.grid(0)
         ranges = [call(minmax, window(0, r, c), nodata) for r in rows for c in cols]
     for level in range(layout.levels):
