@@ -1,5 +1,7 @@
 // The page side of testing/globe.mjs: terrain providers over a layer, a globe that shows
-// one, heights sampled through one. Exposed as window.globe once loaded.
+// one, heights sampled through one. Exposed as window.globe once loaded. Opened by hand
+// with ?provider=tri (or quantized-mesh) it shows the layer served at /layer/:
+//   node web/serve.mjs --mount /layer/=DIR, then http://127.0.0.1:8000/testing/globe.html?provider=tri
 import { TriTerrainProvider } from '../tri-terrain.js';
 
 const Cesium = window.Cesium;
@@ -50,6 +52,7 @@ async function show(url, kind, bounds, { timeout = 30000, pitch = -50, exaggerat
   const direction = Cesium.Matrix4.multiplyByPointAsVector(frame, new Cesium.Cartesian3(1, -1, -1), new Cesium.Cartesian3());
   scene.light = new Cesium.DirectionalLight({ direction: Cesium.Cartesian3.normalize(direction, direction) });
   widget.camera.lookAt(target, new Cesium.HeadingPitchRange(0, Cesium.Math.toRadians(pitch), radius));
+  widget.camera.lookAtTransform(Cesium.Matrix4.IDENTITY);  // the mouse moves the camera freely again
   const start = performance.now();
   const tilesLoaded = await new Promise((resolve) => {
     const timer = setTimeout(() => resolve(false), timeout);
@@ -97,3 +100,9 @@ async function sample(url, kind, lonLats) {
 
 window.globe = { webgl, show, sample, pixels };
 window.ready = true;
+
+const asked = new URLSearchParams(location.search).get('provider');
+if (asked) {
+  const layer = await (await fetch('/layer/layer.json')).json();
+  await show('/layer/', asked, layer.bounds);
+}
