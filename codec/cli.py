@@ -53,6 +53,7 @@ _TILE_EXAMPLES = """\b
 Examples:
   tri-tile dem.tif -o dem.tts --max-error 0.5       crack-free tiles, every sample within 0.5
   tri-tile dem.npy -o dem.tts --psnr 50 --tile 512 --scheduler tcp://host:8786
+  tri-tile dem.tif -o layer/ --terrain --max-error 1 --normals   a CesiumJS terrain layer
 """
 _SCHEDULER = click.option(
     "--scheduler", metavar="ADDRESS",
@@ -476,16 +477,32 @@ def info(source, level_bytes, compare, max_pixels):
 @click.option("--verify", is_flag=True,
               help="Decode every tile and check the borders neighbours share before the "
                    "tile set is written ([seam]).")
+@click.option("--terrain", is_flag=True,
+              help="Write a terrain layer CesiumJS streams to the folder OUTPUT instead: "
+                   "layer.json, z/x/y.terrain, z/x/y.tri (format_spec/terrain-layer.md); "
+                   "--max-error in metres at the finest level, TILE 64 unless given.")
+@click.option("--normals", is_flag=True,
+              help="With --terrain: per-vertex normals (octvertexnormals), for lighting.")
+@click.option("--max-zoom", type=click.IntRange(0, 24),
+              help="With --terrain: the finest level [default: from the DEM's resolution].")
 @_SCHEDULER
 @_VERSION()
 @cli_output.one_line_errors
 def tile(source, output, tile, max_error, rmse, psnr, metric, levels, coarsen, verify,
-         scheduler):
+         terrain, normals, max_zoom, scheduler):
     """Encode a raster of any size (.npy, GeoTIFF, .zarr) as a set of crack-free .tri
-    tiles with a pyramid, read by windows (see format_spec/tiles.md)."""
+    tiles with a pyramid, read by windows (see format_spec/tiles.md), or a DEM as a
+    terrain layer (--terrain)."""
     from . import io
     options = TileOptions(max_error=max_error, rmse=rmse, psnr=psnr, metric=metric,
                           coarsen=coarsen)
+    if terrain:
+        _terrain_layer(source, output, options, tile, max_zoom, normals, scheduler,
+                       dict(rmse=rmse, psnr=psnr, metric=metric, levels=levels,
+                            verify=verify))
+        return
+    if normals or max_zoom is not None:
+        raise click.UsageError("--normals and --max-zoom go with --terrain")
     from .tiles import TileSet, encode_tiles  # dask only for tile sets
     io.check_output(output)
     with io.open_output(output) as out, \
@@ -500,3 +517,32 @@ def tile(source, output, tile, max_error, rmse, psnr, metric, levels, coarsen, v
             out.seek(0)
             TileSet(out).verify()
     click.echo(f"{source} -> {'stdout' if output == '-' else output}: {size} bytes", err=True)
+
+
+def _terrain_layer(source, output, options, tile, max_zoom, normals, scheduler, others):
+    """tri-tile --terrain: the layer in the folder ``output`` (`codec.tiles.terrain`)."""
+    given = [f"--{name.replace('_', '-')}" for name, value in others.items()
+             if value not in (None, False)]
+    if given:
+        raise click.UsageError(f"--terrain takes --max-error (metres), not {', '.join(given)}")
+    if options.max_error is None or output == "-":
+        raise click.UsageError("--terrain needs --max-error (metres at the finest level) "
+                               "and -o DIR (a folder)")
+    from .tiles.terrain import DEFAULT_TILE, write_terrain
+    if click.get_current_context().get_parameter_source("tile") is \
+            click.core.ParameterSource.DEFAULT:
+        tile = DEFAULT_TILE
+    with cli_output.TileProgress(cli_output.show_progress(False)) as bar:
+        try:
+            grid = write_terrain(source, output, max_error=options.max_error, tile=tile,
+                                 max_zoom=max_zoom, normals=normals, coarsen=options.coarsen,
+                                 scheduler=scheduler, progress=bar.update)
+        except EOFError:  # numpy's word for an empty or cut .npy
+            raise ValueError(f"cannot read {source}: the file is empty or cut short") from None
+    count = sum(len(grid.tiles(z)) for z in range(grid.max_zoom + 1))
+    sizes = {ext: sum(os.path.getsize(os.path.join(root, name))
+                      for root, _, names in os.walk(output) for name in names
+                      if name.endswith(ext)) for ext in (".tri", ".terrain")}
+    click.echo(f"{source} -> {output}: {count} tiles, levels 0..{grid.max_zoom}, "
+               f"{sizes['.tri']} bytes of .tri, {sizes['.terrain']} of .terrain (gzip)",
+               err=True)
