@@ -373,3 +373,39 @@ def test_bad_input_is_a_clear_error_and_leaves_no_directory(tmp_path, dem):
     with pytest.raises(KeyboardInterrupt):
         terrain.write_terrain(dem, out, max_error=1.0, georef=LONLAT, tile=16, progress=stop)
     assert sorted(os.listdir(tmp_path)) == ["full", "plain.npy"]  # nothing half-written
+
+
+# ---- command line ------------------------------------------------------------------------
+
+def test_tri_tile_terrain_writes_the_layer_of_the_api(tmp_path, dem):
+    from click.testing import CliRunner
+
+    from codec.cli import tile
+    metadata.write_geotiff(tmp_path / "dem.tif", dem, georef=LONLAT)
+    runner = CliRunner()
+    result = runner.invoke(tile, [str(tmp_path / "dem.tif"), "-o", str(tmp_path / "cli"),
+                                  "--terrain", "--max-error", "1", "--max-zoom", "12",
+                                  "--tile", "16", "--normals"])
+    assert result.exit_code == 0, result.output
+    assert "tiles, levels 0..12" in result.output and "bytes of .tri" in result.output
+    terrain.write_terrain(dem, tmp_path / "api", max_error=1.0, georef=LONLAT, tile=16,
+                          max_zoom=12, normals=True)
+    assert _files(tmp_path / "cli") == _files(tmp_path / "api")
+    # TILE is 64 unless given
+    result = runner.invoke(tile, [str(tmp_path / "dem.tif"), "-o", str(tmp_path / "t64"),
+                                  "--terrain", "--max-error", "2", "--max-zoom", "9"])
+    assert result.exit_code == 0, result.output
+    assert json.loads((tmp_path / "t64" / "layer.json").read_text())["tri"]["tile"] == 64
+    for args, message in ((["--rmse", "1"], "not --rmse"), (["-o", "-"], "a folder"),
+                          (["--levels", "3"], "not --levels")):
+        result = runner.invoke(tile, [str(tmp_path / "dem.tif"), "-o", str(tmp_path / "x"),
+                                      "--terrain", "--max-error", "1"] + args)
+        assert result.exit_code == 2 and message in result.output, result.output
+    result = runner.invoke(tile, [str(tmp_path / "dem.tif"), "-o", str(tmp_path / "y.tts"),
+                                  "--max-error", "1", "--normals"])
+    assert result.exit_code == 2 and "go with --terrain" in result.output
+    np.save(tmp_path / "plain.npy", dem)  # no georeferencing: one line, exit 1
+    result = runner.invoke(tile, [str(tmp_path / "plain.npy"), "-o", str(tmp_path / "z"),
+                                  "--terrain", "--max-error", "1"])
+    assert result.exit_code == 1 and "no georeferencing" in result.output
+    assert not (tmp_path / "x").exists() and not (tmp_path / "z").exists()

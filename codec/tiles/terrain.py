@@ -26,7 +26,7 @@ import tempfile
 import numpy as np
 
 from .. import decoder
-from ..options import TileOptions
+from ..options import DEFAULT_COARSEN, TileOptions
 from ..export.terrain import QUANTIZED, tile_bytes
 from . import geographic, surface
 from .encode import encode_tile, make_targets
@@ -125,7 +125,7 @@ class TerrainGrid:
             self.footprint, self._level(p), p, geographic.spacing(z, self.tile))
 
 
-def level_max_error(max_error, z, max_zoom, coarsen=2.0):
+def level_max_error(max_error, z, max_zoom, coarsen=DEFAULT_COARSEN):
     """The geometric error level ``z`` is held to: ``max_error * coarsen ** (Z - z)``."""
     return max_error * coarsen ** (max_zoom - z)
 
@@ -184,7 +184,8 @@ def encode_terrain_tile(heights, z, x, y, targets, normals):
 
 
 def write_terrain(dem, out_dir, *, max_error, tile=DEFAULT_TILE, max_zoom=None,
-                  normals=False, coarsen=2.0, georef=None, scheduler=None, progress=None):
+                  normals=False, coarsen=DEFAULT_COARSEN, georef=None, scheduler=None,
+                  progress=None):
     """Write a terrain layer: ``out_dir/layer.json``, ``z/x/y.terrain`` and ``z/x/y.tri``.
 
     Parameters
