@@ -24,9 +24,9 @@ export interface QuantizedTile {
 }
 
 /** The quantized-mesh form of one tile's mesh (one channel of heights in metres), as its
- * .terrain holds it: heights `offset + step * coded` (`readHeader`'s step and offset)
- * rounded to `lattice` steps (layer.json's "tri"."lattice"[z]; default 1: exact). */
-export function quantizeTile(mesh: Mesh, header: { step: number; offset: number }, lattice?: number): QuantizedTile;
+ * .terrain holds it: heights `offset + step * coded` (`readHeader`'s step and offset),
+ * exact; a tile spanning over 32767 steps is refused. */
+export function quantizeTile(mesh: Mesh, header: { step: number; offset: number }): QuantizedTile;
 
 /** layer.json's `available` as [level, startX, startY, endX, endY] with y counted from the
  * north (Cesium's tiling scheme), not from the south (TMS). */

@@ -21,32 +21,27 @@ const ESTIMATE_WIDTH = 65;
  * of its header), as codec.tiles.terrain writes the tile's .terrain: vertex i at grid
  * column x, row y (row 0 north) becomes u = x * 32767 / (width - 1) and v = (height - 1 -
  * y) * 32767 / (height - 1), rounded half up. Its height offset + step * c (c: its coded
- * integer) goes to the level's `lattice` (layer.json "tri"."lattice"[z]: .terrain height
- * steps in .tri steps; 1 keeps every height exact): L = c / lattice rounded half up, the
- * same in every tile of the level, so shared vertices agree. Quantized height (L - Lmin) *
- * spread, spread = floor(32767 / (Lmax - Lmin)): minimumHeight .. maximumHeight span at
- * most twice the tile's heights. Triangles come out counter-clockwise seen from above (u
+ * integer) stays exact: quantized height (c - cmin) * spread, spread = floor(32767 /
+ * (cmax - cmin)), so minimumHeight .. maximumHeight span at most twice the tile's heights
+ * (codec.tiles.terrain picks steps so that a tile spans at most 32767). Triangles come out counter-clockwise seen from above (u
  * east, v north), as Cesium draws front faces. Edge lists (west, east sorted south to
  * north; south, north west to east) are the vertices on each border, where Cesium hangs
  * its skirts.
  */
-export function quantizeTile(mesh, { step, offset }, lattice = 1) {
-  if (!Number.isInteger(lattice) || lattice < 1) throw new Error(`a height lattice is a whole number of steps >= 1, not ${lattice}`);
+export function quantizeTile(mesh, { step, offset }) {
   const { width, height, points, values, coded, triangles } = mesh;
   if (mesh.channels !== 1) throw new Error(`a terrain tile has one channel of heights, not ${mesh.channels}`);
   if (width < 2 || height < 2) throw new Error(`a ${width}x${height} terrain tile has no triangles`);
   const count = points.length / 2;
-  const levels = new Float64Array(count);
   let lo = Infinity;
   let hi = -Infinity;
   for (let i = 0; i < count; i++) {
     if (!Number.isFinite(values[i])) throw new Error(`terrain tile vertex ${i} has height ${values[i]}`);
-    levels[i] = Math.floor(coded[i] / lattice + 0.5);
-    if (levels[i] < lo) lo = levels[i];
-    if (levels[i] > hi) hi = levels[i];
+    if (coded[i] < lo) lo = coded[i];
+    if (coded[i] > hi) hi = coded[i];
   }
   if (hi - lo > QUANTIZED_MAX) {
-    throw new Error(`the tile's heights span ${hi - lo} lattice steps, over quantized-mesh's ${QUANTIZED_MAX}: layer.json's "tri"."lattice" is too fine`);
+    throw new Error(`the tile's heights span ${hi - lo} steps of ${step}, over quantized-mesh's ${QUANTIZED_MAX}: not a tile of codec.tiles.terrain`);
   }
   const spread = Math.floor(QUANTIZED_MAX / Math.max(hi - lo, 1));
   const quantizedVertices = new Uint16Array(3 * count);
@@ -54,11 +49,10 @@ export function quantizeTile(mesh, { step, offset }, lattice = 1) {
     // x * 32767 / (width - 1) rounded half up, in integers (as the writer rounds)
     quantizedVertices[i] = Math.floor((2 * points[2 * i] * QUANTIZED_MAX + width - 1) / (2 * (width - 1)));
     quantizedVertices[count + i] = Math.floor((2 * (height - 1 - points[2 * i + 1]) * QUANTIZED_MAX + height - 1) / (2 * (height - 1)));
-    quantizedVertices[2 * count + i] = (levels[i] - lo) * spread;
+    quantizedVertices[2 * count + i] = (coded[i] - lo) * spread;
   }
-  const unit = step * lattice;
-  const minimumHeight = offset + lo * unit;
-  const maximumHeight = minimumHeight + (QUANTIZED_MAX / spread) * unit;
+  const minimumHeight = offset + lo * step;
+  const maximumHeight = minimumHeight + (QUANTIZED_MAX / spread) * step;
   const IndexArray = count >= 65536 ? Uint32Array : Uint16Array;  // Cesium's IndexDatatype rule
   const indices = new IndexArray(triangles.length);
   // tri.js turns its triangles counter-clockwise in image coordinates (y down): flipping
@@ -171,7 +165,6 @@ export class TriTerrainProvider {
     this._Cesium = Cesium;
     this._resource = resource;
     this._templates = triTemplates(layer);
-    this._lattice = layer.tri.lattice;  // per level; absent: every height exact
     this._version = layer.version === undefined ? '' : String(layer.version);
     this._tilingScheme = new Cesium.GeographicTilingScheme({
       numberOfLevelZeroTilesX: 2, numberOfLevelZeroTilesY: 1, ellipsoid: ellipsoid ?? Cesium.Ellipsoid.default,
@@ -233,7 +226,7 @@ export class TriTerrainProvider {
   /** A Cesium.QuantizedMeshTerrainData of the .tri bytes of tile (x, y, level). */
   terrainData(bytes, x, y, level) {
     const C = this._Cesium;
-    const tile = quantizeTile(decodeMesh(bytes, { strict: true }), readHeader(bytes), this._lattice?.[level] ?? 1);
+    const tile = quantizeTile(decodeMesh(bytes, { strict: true }), readHeader(bytes));
     const ellipsoid = this._tilingScheme.ellipsoid;
     const rectangle = this._tilingScheme.tileXYToRectangle(x, y, level);
     const count = tile.quantizedVertices.length / 3;

@@ -60,14 +60,12 @@ test('a 3x3 tile: u, v from the grid (row 0 north), heights exact on the file\'s
 const square = (coded) => ({ width: 2, height: 2, channels: 1, points: Int32Array.from([0, 0, 1, 0, 0, 1, 1, 1]),
   values: Float32Array.from(coded), coded: Int32Array.from(coded), triangles: Uint32Array.from([0, 3, 2, 0, 1, 3]) });
 
-test('a coarser lattice (layer.json\'s, past 32767 steps a tile) rounds heights alike in every tile', () => {
-  const a = quantizeTile(square([5, 100005, 50003, 7]), { step: 1, offset: 0 }, 4);
-  const b = quantizeTile(square([10, 100010, 50003, 90000]), { step: 1, offset: 0 }, 4);
-  assert.deepEqual([0, 1, 2, 3].map((i) => heightOf(a, i)), [4, 100004, 50004, 8]);  // 4 steps a lattice step
-  assert.equal(heightOf(b, 2), 50004);  // the shared vertex, as in tile a
-  assert.throws(() => quantizeTile(square([5, 100005, 50003, 7]), { step: 1, offset: 0 }),
-    /span 100000 lattice steps, over quantized-mesh's 32767: layer.json's "tri"."lattice" is too fine/);
-  assert.throws(() => quantizeTile(square([5, 6, 7, 8]), { step: 1, offset: 0 }, 0.5), /whole number of steps >= 1, not 0.5/);
+test('heights spanning 32767 steps fill the 15 bits exactly; more are refused', () => {
+  const full = quantizeTile(square([5, 32772, 16388, 7]), { step: 0.5, offset: 100 });
+  assert.deepEqual([0, 1, 2, 3].map((i) => heightOf(full, i)), [102.5, 16486, 8294, 103.5]);
+  assert.deepEqual([...full.quantizedVertices.subarray(8)], [0, 32767, 16383, 2]);
+  assert.throws(() => quantizeTile(square([5, 32773, 16388, 7]), { step: 0.5, offset: 100 }),
+    /span 32768 steps of 0.5, over quantized-mesh's 32767: not a tile of codec.tiles.terrain/);
 });
 
 test('a flat tile quantizes every height to 0; bad tiles are refused with a message', () => {
