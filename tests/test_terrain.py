@@ -317,15 +317,6 @@ def test_a_crs_that_cannot_be_placed_is_refused(tmp_path, dem):
 
 # ---- Dask --------------------------------------------------------------------------------
 
-@pytest.fixture(scope="module")
-def client():
-    distributed = pytest.importorskip("dask.distributed")
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=":0") as cluster, \
-            distributed.Client(cluster) as c:
-        yield c
-
-
 def _files(out):
     return {os.path.relpath(p, out): open(p, "rb").read()
             for p in map(str, out.rglob("*")) if os.path.isfile(p)}

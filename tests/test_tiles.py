@@ -252,15 +252,6 @@ def test_npy_windows_are_unmapped_after_reading(tmp_path):
 
 # ---- Dask ----------------------------------------------------------------------------
 
-@pytest.fixture(scope="module")
-def client():
-    distributed = pytest.importorskip("dask.distributed")
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=":0") as cluster, \
-            distributed.Client(cluster) as c:
-        yield c
-
-
 def test_dask_tiles_equal_the_serial_bytes(client, tmp_path, dem, dem_set):
     import dask.array as da
     assert _encode(dem, tile=32, max_error=1.0, scheduler=client) == dem_set
