@@ -188,8 +188,14 @@ export class TriTerrainProvider {
     }
     const resource = Cesium.Resource.createIfNeeded(await url);
     resource.appendForwardSlash();
-    const layer = await resource.getDerivedResource({ url: 'layer.json' }).fetchJson();
-    if (!layer) throw new Error(`no layer.json at ${resource.url}`);
+    const json = resource.getDerivedResource({ url: 'layer.json' });
+    let layer;
+    try {
+      layer = await json.fetchJson();
+    } catch (error) {  // Cesium rejects with a RequestErrorEvent: say what failed
+      throw new Error(`${json.url}: ${error.statusCode ? `HTTP ${error.statusCode}` : error.message ?? error}`);
+    }
+    if (!layer) throw new Error(`${json.url}: empty`);
     return new TriTerrainProvider({ ...options, Cesium, resource, layer });
   }
 

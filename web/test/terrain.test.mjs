@@ -207,6 +207,7 @@ test('fromUrl refuses a layer without .tri tiles, another projection, no Cesium'
     writeFileSync(path.join(dir, 'layer.json'), JSON.stringify(LAYER));
   }
   await assert.rejects(TriTerrainProvider.fromUrl(server.url, {}), /needs Cesium: pass options.Cesium/);
+  await assert.rejects(TriTerrainProvider.fromUrl(`${server.url}/elsewhere`, { Cesium }), /\/elsewhere\/layer.json: HTTP 404/);
 });
 
 /** A tile's vertices by their u, v ("u,v": quantized height), its triangles (as u, v
