@@ -192,29 +192,20 @@ def encode(image: npt.ArrayLike, options: EncodeOptions | None = None, *,
     With no rule at all the encoder keeps `DEFAULT_DENSITY` of the pixels.
     """
     options = EncodeOptions.of(options, **keywords)  # checked when made
-    metric, points, density, rmse, psnr, max_error, max_bytes, effort, levels = (
-        options.metric, options.points, options.density, options.rmse, options.target_psnr,
-        options.max_error, options.max_bytes, options.effort, options.levels)
     image, chunks, voided = voids.prepare(image, chunks)  # filled; targets on valid samples
-    rmse, psnr = voids.valid_targets(voided, rmse, psnr)
+    rmse, psnr = voids.valid_targets(voided, options.rmse, options.target_psnr)
     image = quantize.check_image(image)
-    targets = target_rules.Targets(image, rmse, psnr, max_error)
-    quantizer = quantize.choose(image, max_error, targets.rmse)
+    targets = target_rules.Targets(image, rmse, psnr, options.max_error)
+    quantizer = quantize.choose(image, options.max_error, targets.rmse)
     coded = quantizer.forward(image)
     height, width = image.shape[:2]
     n_pixels = width * height
     n_corners = len(fmt.corners(width, height))
-    target_rules.check_points(points, n_corners)
-    if points is None and density is None and not targets.any() and max_bytes is None:
-        density = DEFAULT_DENSITY
-    budget = point_budget(n_pixels, points, density)
-    budget = max(budget, n_corners)
-    bytes_only = max_bytes is not None and points is None and density is None
-    if bytes_only:
-        budget = min(budget, max(n_corners, int(max_bytes) * 8 // MIN_BITS_PER_POINT))
-    metric = metric_for(metric, max_error)
+    target_rules.check_points(options.points, n_corners)
+    budget, bytes_only = _point_budget(options, n_pixels, n_corners, targets.any())
+    metric = metric_for(options.metric, options.max_error)
 
-    expected = max_bytes * 8 / TYPICAL_BITS_PER_POINT if bytes_only else budget
+    expected = options.max_bytes * 8 / TYPICAL_BITS_PER_POINT if bytes_only else budget
     # error targets keep every pixel available, so that any target can be met
     grid = 2 if not targets.any() and expected < GRID_DENSITY * n_pixels else 1
     refiner = Refiner(coded, metric, grid)
@@ -227,17 +218,33 @@ def encode(image: npt.ArrayLike, options: EncodeOptions | None = None, *,
             image, decoded_image(res.points, res.values, quantizer, width, height)),
         progress)
     prefixes = _Prefixes(res, coded, image, quantizer, targets, metric_id(metric), grid,
-                         fitted=max_error is None, levels=levels, chunks=list(chunks))
-    data = prefixes.best(max_bytes, int(effort))
+                         fitted=options.max_error is None, levels=options.levels,
+                         chunks=list(chunks))
+    data = prefixes.best(options.max_bytes, int(options.effort))
     if targets.any() or report is not None:
         decoded = voids.unmask(decode(data, max_pixels=None), image, voided)
         if targets.any():  # a bound asked for holds on every sample, or the call fails
-            targets.check(image, decoded,
-                          {"points": points, "density": density, "max_bytes": max_bytes})
+            targets.check(image, decoded, {"points": options.points, "density": options.density,
+                                           "max_bytes": options.max_bytes})
         if report is not None:
             report(Encoded(len(data), read_info(data, max_pixels=None)["points"],
                            **targets.reached(image, decoded)))
     return data
+
+
+def _point_budget(options, n_pixels, n_corners, has_targets):
+    """``(budget, bytes_only)``: the most points ``options`` allow, and whether a byte
+    budget is their only limit. With no rule at all, `DEFAULT_DENSITY` of the pixels; a
+    byte budget alone allows the points of `MIN_BITS_PER_POINT` bits each."""
+    density = options.density
+    if (options.points is None and density is None and not has_targets
+            and options.max_bytes is None):
+        density = DEFAULT_DENSITY
+    budget = max(point_budget(n_pixels, options.points, density), n_corners)
+    bytes_only = options.max_bytes is not None and options.points is None and density is None
+    if bytes_only:
+        budget = min(budget, max(n_corners, int(options.max_bytes) * 8 // MIN_BITS_PER_POINT))
+    return budget, bytes_only
 
 
 @dataclasses.dataclass(frozen=True)
