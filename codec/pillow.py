@@ -4,11 +4,11 @@ Laid out as Pillow's own plugins (``QoiImagePlugin``): `_accept` checks the sign
 `TriImageFile._open` reads only the header (size, mode, metadata), and the ``"tri"``
 decoder decodes the levels when the pixels are loaded. ``draft`` and ``reduce`` (so also
 ``thumbnail``) decode only the levels a smaller picture needs. Saving takes the
-encoder's options, `codec.EncodeOptions`: ``im.save("x.tri", quality=80)`` (0..100, as
-other plugins' ``quality``), ``psnr=``, ``points=``, ``density=``, ``rmse=``,
-``max_error=``, ``max_bytes=``, ``effort=``, ``metric=``, ``levels=``; the ICC profile,
-EXIF orientation (and a ``georef=`` `codec.metadata.Georef`) are kept as ancillary chunks.
-Any other option is refused (a `ValueError`), not ignored.
+encoder's options, the fields of `codec.EncodeOptions` (`SAVE_OPTIONS`):
+``im.save("x.tri", quality=80)`` (0..100, as other plugins' ``quality``), ``psnr=``,
+``max_error=``, ``max_bytes=``...; the ICC profile, EXIF orientation (and a ``georef=``
+`codec.metadata.Georef`) are kept as ancillary chunks (`METADATA_OPTIONS`). Any other
+option is refused (a `ValueError`), not ignored.
 
 Errors as Pillow's own plugins raise them: `PIL.UnidentifiedImageError` from
 ``Image.open`` for what is not a readable .tri (a broken header, a layout with no Pillow
