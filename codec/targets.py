@@ -3,9 +3,9 @@
 The one home of: the PSNR peak (`peak`), a PSNR as the RMSE the refinement steers
 (`rmse_of_psnr`), the checks of the numbers given (`validate`), the targets in coded
 units (`coded_stops`), the refinement that goes on until the decoded output meets the
-targets (`refine_until_met`) and the figures a decoded result reached (`measure`). The
-encoder, the refinement, the tiles, the command line and the plugins take them from
-here. It imports no numba, so that options can be checked before the kernels load.
+targets (`refine_until_met`) and the figures a decoded result reached (`measure`; a
+tile's, against its share of the raster's budget, `meets_share`). The encoder, the
+refinement, the tiles, the command line and the plugins take them from here. It imports no numba, so that options can be checked before the kernels load.
 
 All or any: **a file meets its targets when all of them hold.** An RMSE and a PSNR
 asked together are held to the smaller RMSE of the two (`strictest_rmse`), a max error

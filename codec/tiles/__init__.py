@@ -72,7 +72,8 @@ def encode_tiles(raster, out, options=None, *, tile=DEFAULT_TILE, levels=None, g
     options = TileOptions.of(options, **keywords)  # checked when made
     source = as_source(raster)
     layout = new_layout(source, tile, levels, georef)
-    make_targets(layout.dtype, layout.channels, [(0.0, 1.0)], options)  # the dtype's rules
+    # what the sample type refuses (an error of 0 on floats), now rather than in a task
+    make_targets(layout.dtype, layout.channels, [(0.0, 1.0)], options)
     if scheduler is None:
         def window(level, rows, cols):
             return source.read(level, rows, cols)
