@@ -5,7 +5,7 @@
 // random DEM samples (seeded) gives heights within the layer's bound of the DEM.
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
-import { mkdtempSync, rmSync } from 'node:fs';
+import { mkdtempSync, rmSync, statSync } from 'node:fs';
 import os from 'node:os';
 import path from 'node:path';
 import { openGlobe, writeLayer } from '../testing/globe.mjs';
@@ -45,7 +45,8 @@ for (const [kind, ext] of Object.entries(PROVIDERS)) {
     assert.ok(std > 2, `the globe is drawn flat (luma spread ${std})`);  // lit relief, not one colour
     drawn[kind] = tiles.map(([rel]) => rel.slice('/layer/'.length, -ext.length)).sort();
     const deepest = Math.max(...drawn[kind].map((name) => Number(name.split('/')[0])));
-    console.log(`# ${kind}: ${tiles.length} ${ext} tiles down to level ${deepest}, ${shown.ms} ms to load, luma spread ${std.toFixed(1)}`);
+    const bytes = drawn[kind].reduce((sum, name) => sum + statSync(path.join(dir, 'layer', name + ext)).size, 0);
+    console.log(`# ${kind}: ${tiles.length} ${ext} tiles (${bytes} bytes) down to level ${deepest}, ${shown.ms} ms to load, luma spread ${std.toFixed(1)}`);
     assert.ok(deepest >= layer.maxZoom - 3, `the globe went down to level ${deepest} only`);
   });
 }
