@@ -122,10 +122,10 @@ def test_every_tile_is_within_its_levels_bound_and_the_terrain_is_the_same_mesh(
     _check_meshes(*layer)
 
 
-def _check_meshes(grid, out):
+def _check_meshes(grid, out, levels=None):
     bounds = json.loads((out / "layer.json").read_text())["tri"]["maxError"]
     t = grid.tile
-    for z in range(grid.max_zoom + 1):
+    for z in range(grid.max_zoom + 1) if levels is None else levels:
         for x, y in grid.tiles(z):
             data = (out / str(z) / str(x) / f"{y}.tri").read_bytes()
             heights = grid.heights(z, x, y)
@@ -187,6 +187,15 @@ def _check_edges(grid, out):
                 np.testing.assert_allclose(a[:, 2], b[:, 2], rtol=0, atol=1e-3)
                 pairs += 1
     return pairs
+
+
+def test_a_steep_dem_keeps_the_bound_through_quantized_mesh_rounding(tmp_path, dem):
+    # slopes up to 3: u, v rounded to 1/32767 of a 64-step tile move heights by ~0.1 m, which
+    # the targets leave room for (the check fails with TerrainGrid.uv_shift at 0)
+    grid = terrain.TerrainGrid(dem * 3, georef=LONLAT, tile=64)
+    assert 0.05 < grid.uv_shift(grid.max_zoom) < 0.5
+    terrain.write_terrain(grid, tmp_path / "steep", max_error=1.0)
+    _check_meshes(grid, tmp_path / "steep", [grid.max_zoom])
 
 
 def test_tiles_spanning_more_than_32767_steps_take_a_coarser_step():

@@ -235,8 +235,13 @@ def slope_bound(footprint, pixels, p, spacing):
     most: its bilinear slopes and the taper's, and no more than its whole height range
     over one spacing."""
     fp = footprint
-    rise_x = np.abs(np.diff(pixels, axis=1)).max(initial=0.0) / (fp.dx * (1 << p))
-    rise_y = np.abs(np.diff(pixels, axis=0)).max(initial=0.0) / (fp.dy * (1 << p))
-    taper = np.abs(pixels).max() * math.pi / (2 * fp.taper)
+    rise_x = np.abs(np.diff(pixels, axis=1)) / (fp.dx * (1 << p))
+    rise_y = np.abs(np.diff(pixels, axis=0)) / (fp.dy * (1 << p))
+    if min(pixels.shape) > 1:  # a bilinear cell's steepest rise: its edges' along each axis
+        cells = np.maximum(rise_x[1:], rise_x[:-1]) + np.maximum(rise_y[:, 1:], rise_y[:, :-1])
+    else:
+        cells = np.concatenate([rise_x.ravel(), rise_y.ravel()])
+    # the taper's rise, L1 in degrees: at most sqrt(2) times its gradient's length
+    taper = np.abs(pixels).max() * math.pi / (2 * fp.taper) * math.sqrt(2)
     span = max(float(pixels.max()), 0.0) - min(float(pixels.min()), 0.0)
-    return min(rise_x + rise_y + 2 * taper, 2 * span / spacing)
+    return min(float(cells.max(initial=0.0)) + taper, 2 * span / spacing)

@@ -26,8 +26,8 @@ import tempfile
 import numpy as np
 
 from .. import decoder
-from ..options import DEFAULT_COARSEN, TileOptions
 from ..export.terrain import QUANTIZED, tile_bytes
+from ..options import DEFAULT_COARSEN, TileOptions
 from . import geographic, surface
 from .encode import encode_tile, make_targets
 from .layout import MAX_TILE
