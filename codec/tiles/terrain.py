@@ -146,7 +146,7 @@ def level_targets(bound, height_range, tile_span, shift=0.0):
         raise ValueError(f"a bound of {bound:g} m cannot be held by quantized-mesh: a tile "
                          f"spans {tile_span:g} m of heights (15 bits: steps of {step:g} m) "
                          f"and its u, v rounding moves heights by up to {shift:g} m on this "
-                         "DEM's slopes; give a larger max_error or a smaller max_zoom")
+                         "DEM's slopes; give a larger max_error or a smaller tile")
     coded = make_targets(np.float32, 1, [height_range], TileOptions(max_error=step))
     return dataclasses.replace(coded, max_error=target)
 
