@@ -45,14 +45,15 @@ import bench_common as bc
 from bench_common import codec
 
 BOUNDS = (1.0, 2.0, 5.0)  # metres, at the layer's finest level
-QUICK_BOUNDS = BOUNDS
+QUICK_BOUNDS = [2.0]
 HEIGHTMAP_SIDE = 65  # Cesium's heightmap-1.0 tiles: 65 x 65 heights, shared edges
 HEIGHTMAP_SCALE, HEIGHTMAP_OFFSET = 5.0, 1000.0  # stored (h + 1000) * 5 as uint16
 QM_MAX = 32767  # quantized-mesh u, v and heights run 0..32767 over the tile
 ARCSEC = 1.0 / 3600.0
 GZIP_LEVEL = 9
 DASK_WORKERS = 2
-PEER = "(c) pydelatin + qm-encoder"  # the reference of the ratios and targets
+AS_USED = "(c) pydelatin + qm-encoder, max_error = bound"
+PEER = "(c*) pydelatin + qm-encoder held to the bound"  # the ratios' and targets' reference
 CRACK_TOLERANCE = 1e-3  # metres: float32 header rounding, not a crack
 
 
@@ -106,25 +107,31 @@ def smooth_noise(size, spacing, rng):
     return rows[:, i] * (1 - t)[None] + rows[:, i + 1] * t[None]
 
 
-def ridged_dem(size=2049, seed=7):
+RIDGED_ZOOM = 13  # the ridged DEM's samples are level 13's at T = 64: 1.236"
+
+
+def ridged_dem(size=2049, seed=7, spacing_deg=180.0 / (2 ** RIDGED_ZOOM * 64)):
     """A ridged multifractal (Musgrave's: each octave's ridges weighted by the one
-    before) of ``size``^2 1 arc-second samples, about 2400 m of relief, with rough detail
-    down to 2-sample spacing; placed in the Alps so that it straddles tile edges."""
+    before, persistence 0.6) of ``size``^2 samples ``spacing_deg`` apart (by default level 13's at T = 64,
+    so that the layer's grids are its samples, not a resampling), about 2400 m of relief,
+    rough detail down to 2-sample spacing; placed in the Alps, straddling tile edges."""
     rng = np.random.default_rng(seed)
     z = np.zeros((size, size))
     weight = np.ones((size, size))
-    spacing, amp = 1024, 1.0
+    spacing, amp = 256, 1.0  # ridges ~7 km apart; median slope ~11 degrees
     while spacing >= 2:
         signal = (1.0 - np.abs(smooth_noise(size, spacing, rng))) ** 2 * weight
         z += amp * signal
         weight = np.clip(2.0 * signal, 0.0, 1.0)
-        spacing, amp = spacing // 2, amp * 0.5
+        spacing, amp = spacing // 2, amp * 0.6
     z = 400.0 + 2400.0 * (z - z.min()) / (z.max() - z.min())
     west, north = 7.03125 - 0.31, 45.703125 + 0.27
+    metres = spacing_deg * np.pi / 180 * 6371e3
     return Dem(f"ridged-{size}", z.astype(np.float32),
-               (ARCSEC, 0.0, west, 0.0, -ARCSEC, north),
-               f"synthetic ridged multifractal, {size}x{size} float32, 1\" samples "
-               f"(~31 m x 22 m), 400..2800 m, lon {west:.3f}.., lat ..{north:.3f}")
+               (spacing_deg, 0.0, west, 0.0, -spacing_deg, north),
+               f"synthetic ridged multifractal, {size}x{size} float32, "
+               f"{spacing_deg / ARCSEC:.3f}\" samples ({metres * np.cos(np.radians(45.5)):.0f} "
+               f"m x {metres:.0f} m), 400..2800 m, lon {west:.3f}.., lat ..{north:.3f}")
 
 
 # ------------------------------------------------------------------- the layer's grids
@@ -208,22 +215,62 @@ def first_use_order(positions, triangles):
     return positions[order], renumber[triangles]
 
 
-def delatin_tile(grid, rect, max_error, reorder):
-    """(c): pydelatin's mesh of one tile grid as gzipped quantized-mesh, the way the
-    quantized-mesh-encoder README pairs them (``rescale_positions`` to the tile), with
+def delatin_mesh(grid, rect, max_error, reorder):
+    """pydelatin's mesh of one tile grid as quantized-mesh-encoder's input, the way its
+    README pairs them (``rescale_positions`` to the tile): float32 positions, triangles,
     the vertices in first-use order when ``reorder``."""
     import pydelatin
-    import quantized_mesh_encoder
     from pydelatin.util import rescale_positions
     tin = pydelatin.Delatin(np.asarray(grid, np.float64), max_error=max_error)
     # Delatin's y counts rows up from the last (south): x, y scale straight to lon, lat
     positions, triangles = rescale_positions(tin.vertices, rect), tin.triangles
     if reorder:
         positions, triangles = first_use_order(positions, triangles)
+    return positions, triangles.astype(np.uint32)
+
+
+def qm_encode(positions, triangles, rect):
+    import quantized_mesh_encoder
     out = io.BytesIO()
     with np.errstate(divide="ignore", invalid="ignore"):  # its occlusion point of a flat tile
-        quantized_mesh_encoder.encode(out, positions, triangles.astype(np.uint32), bounds=rect)
+        quantized_mesh_encoder.encode(out, positions, triangles, bounds=rect)
     return gz(out.getvalue())
+
+
+def delatin_tile(grid, rect, max_error, reorder):
+    """(c): pydelatin + quantized-mesh-encoder as people use them, gzip."""
+    return qm_encode(*delatin_mesh(grid, rect, max_error, reorder), rect)
+
+
+def written_error(grid, positions, triangles, rect):
+    """The error of the tile quantized-mesh-encoder writes of ``positions``: its own u, v,
+    h quantization (``np.interp`` then truncation to int16) drawn linearly."""
+    west, south, east, north = rect
+    tile = grid.shape[0] - 1
+    u = np.interp(positions[:, 0], (west, east), (0, QM_MAX)).astype(np.int16)
+    v = np.interp(positions[:, 1], (south, north), (0, QM_MAX)).astype(np.int16)
+    lo, hi = float(positions[:, 2].min()), float(positions[:, 2].max())
+    h = np.interp(positions[:, 2], (lo, hi), (0, QM_MAX)).astype(np.int16)
+    drawn = draw_triangles(u / QM_MAX * tile, tile - v / QM_MAX * tile,
+                           lo + h / QM_MAX * (hi - lo), triangles, tile + 1)
+    return float(np.nanmax(np.abs(drawn - grid)))
+
+
+TIGHTEN_ROUNDS = 8
+
+
+def delatin_bounded_level(grids, rects, max_error):
+    """(c*) one level held to the bound: one pydelatin ``max_error`` for the whole level
+    (so that neighbours still pick the same edge vertices), tightened until every tile as
+    written (quantized-mesh's u, v, h rounding included) is within the level's bound."""
+    target = max_error
+    for _ in range(TIGHTEN_ROUNDS):
+        meshes = [delatin_mesh(g, r, target, True) for g, r in zip(grids, rects)]
+        err = max(written_error(g, *m, r) for g, m, r in zip(grids, meshes, rects))
+        if err <= max_error:
+            break
+        target -= (err - max_error) + 0.01 * max_error
+    return [qm_encode(*m, r) for m, r in zip(meshes, rects)]
 
 
 def heightmap_samples(layer, z, x, y):
@@ -494,8 +541,8 @@ def encode_all(fn, args, client=None):
     return out, time.process_time() - cpu, time.perf_counter() - wall
 
 
-def delatin_args(layer, bound, reorder):
-    return [(layer.grids[k], tile_rect(*k), layer.max_error(bound, k[0]), reorder)
+def delatin_args(layer, bound, *reorder):
+    return [(layer.grids[k], tile_rect(*k), layer.max_error(bound, k[0]), *reorder)
             for k in sorted(layer.grids)]
 
 
@@ -550,6 +597,10 @@ def tri_pipelines(layer, grid, bound, out_dir, client=None):
     cpu, wall = time.process_time(), time.perf_counter()
     write_terrain(grid, out_dir, max_error=bound, tile=layer.tile, scheduler=client)
     cpu, wall = time.process_time() - cpu, time.perf_counter() - wall
+    listed = json.loads(pathlib.Path(out_dir, "layer.json").read_text())["tri"]["maxError"]
+    if not np.allclose(listed, [layer.max_error(bound, z) for z in range(layer.max_zoom + 1)]):
+        raise RuntimeError(f"layer.json's maxError {listed} is not e * 2**(Z - z): the "
+                           "pipelines would be held to different bounds")
     return read_layer(out_dir, keys, ".tri"), read_layer(out_dir, keys, ".terrain"), cpu, wall
 
 
@@ -563,31 +614,50 @@ class Timing:
     same_bytes: bool = None
 
 
-def run_bound(layer, grid, bound, workdir):
-    """Every pipeline's `Measured` layer and serial `Timing` at one bound."""
+def draw_all(fn, data, client=None, **options):
+    """``{key: fn(bytes, **options)}`` for every tile, on ``client`` when given (the
+    measuring, not timed)."""
+    keys = list(data)
+    if client is None:
+        return {k: fn(data[k], **options) for k in keys}
+    return dict(zip(keys, client.gather(client.map(fn, [data[k] for k in keys], pure=False,
+                                                    **options))))
+
+
+def run_bound(layer, grid, bound, workdir, client=None):
+    """Every pipeline's `Measured` layer and serial `Timing` at one bound (``client``
+    only decodes, after the timed serial runs)."""
     keys = sorted(layer.grids)
     out, timings = [], []
     tri, terrain, cpu, wall = tri_pipelines(layer, grid, bound, workdir / f"serial-{bound}")
     timings.append(Timing("(a)+(b) .tri and .terrain" if terrain else "(a) .tri (interim)",
                           len(keys), cpu, wall))
-    m = measure("(a) .tri", tri, layer, bound, {k: tri_mesh_surface(v) for k, v in tri.items()})
+    m = measure("(a) .tri", tri, layer, bound, draw_all(tri_mesh_surface, tri, client))
     m.raster_error = max(float(np.abs(tri_surface(v) - layer.grids[k]).max()
                              / layer.max_error(bound, k[0])) for k, v in tri.items())
     out.append(m)
     if terrain is not None:
         out.append(measure("(b) .terrain (ours)", terrain, layer, bound,
-                           {k: qm_surface(v, layer.tile) for k, v in terrain.items()}))
+                           draw_all(qm_surface, terrain, client, tile=layer.tile)))
     files, cpu, wall = encode_all(delatin_tile, delatin_args(layer, bound, True))
     timings.append(Timing("(c) pydelatin + quantized-mesh-encoder", len(keys), cpu, wall))
     delatin = dict(zip(keys, files))
-    m = measure(PEER, delatin, layer, bound,
-                {k: qm_surface(v, layer.tile) for k, v in delatin.items()})
+    m = measure(AS_USED, delatin, layer, bound,
+                draw_all(qm_surface, delatin, client, tile=layer.tile))
     out.append(m)
     raw, _, _ = encode_all(delatin_tile, delatin_args(layer, bound, False))
     # the same meshes as (c), only numbered as pydelatin leaves them: the same heights drawn
-    out.append(Measured("(c) as the READMEs show (vertices out of order)",
+    out.append(Measured("(c) the same, vertices out of order (as the READMEs write)",
                         dict(zip(keys, raw)), layer.max_zoom, m.errors, m.over, m.crack,
                         m.uncovered, m.points, edges=m.edges))
+    levels = [layer.level(z) for z in range(layer.max_zoom + 1)]
+    per_level, cpu, wall = encode_all(delatin_bounded_level, [
+        ([layer.grids[k] for k in ks], [tile_rect(*k) for k in ks], layer.max_error(bound, ks[0][0]))
+        for ks in levels])
+    timings.append(Timing(PEER, len(keys), cpu, wall))
+    bounded = {k: f for ks, files in zip(levels, per_level) for k, f in zip(ks, files)}
+    out.append(measure(PEER, bounded, layer, bound,
+                       draw_all(qm_surface, bounded, client, tile=layer.tile)))
     hm = heightmap_search(layer, bound)
     out.append(hm)
     _, cpu, wall = heightmap_layer(layer, hm.finest)
@@ -608,7 +678,7 @@ def dask_run(layer, grid, bound, workdir, client, serial, timings):
     files, _, wall = encode_all(delatin_tile, delatin_args(layer, bound, True), client)
     timings[1].dask_wall, timings[1].same_bytes = wall, dict(zip(keys, files)) == serial["delatin"]
     tiles, _, wall = heightmap_layer(layer, max(k[0] for k in serial["heightmap"]), client)
-    timings[2].dask_wall, timings[2].same_bytes = wall, tiles == serial["heightmap"]
+    timings[3].dask_wall, timings[3].same_bytes = wall, tiles == serial["heightmap"]
 
 
 # ------------------------------------------------------------------------------ report
@@ -641,7 +711,7 @@ def results_table(row):
               for s in b["pipelines"] if s.get("raster_over") is not None]
     return "\n".join([bc.md_table(
         ["bound (m)", "pipeline", "levels", "tiles", "vertices", "median B/tile (finest "
-         "level)", "mean B/tile", "layer KB", "/ (c)", "max error at Z (m)",
+         "level)", "mean B/tile", "layer KB", "/ (c*)", "max error at Z (m)",
          "worst level error / its bound", "shared edges, same vertices", "crack (m)"], body),
         "", "The .tri rows' errors are of its mesh drawn linearly, as a globe draws it; "
         "`codec.decode` (planes rounded to the file's quantizer step) gives worst level "
@@ -681,14 +751,16 @@ def targets_table(rows):
         for b in row["bounds"]:
             where = f"{row['dem']}, {b['bound']:g} m"
             by = {s["label"]: s for s in b["pipelines"]}
-            peer = peer_bytes(b)
+            peer, used = peer_bytes(b), by[AS_USED]["bytes"]
             tri = by["(a) .tri"]
-            add(".tri layer <= 1/4 of (c)'s bytes", where,
-                f"{tri['bytes'] / peer:.3f} of (c)", tri["bytes"] <= peer / 4)
+            add(".tri layer <= 1/4 of pydelatin + qm-encoder's bytes", where,
+                f"{tri['bytes'] / peer:.3f} of (c*), {tri['bytes'] / used:.3f} of (c)",
+                tri["bytes"] <= peer / 4)
             ours = by.get("(b) .terrain (ours)")
             if ours:
-                add("our .terrain layer <= (c)'s bytes", where,
-                    f"{ours['bytes'] / peer:.3f} of (c)", ours["bytes"] <= peer)
+                add("our .terrain layer <= pydelatin + qm-encoder's bytes", where,
+                    f"{ours['bytes'] / peer:.3f} of (c*), {ours['bytes'] / used:.3f} of (c)",
+                    ours["bytes"] <= peer)
             for s in (tri, ours):
                 if s:
                     add("every level within its bound, no crack", f"{where}, {s['label']}",
@@ -699,7 +771,7 @@ def targets_table(rows):
                 if t.get("same_bytes") is not None:
                     add("same bytes serially and on 2 Dask workers", f"{where}, {t['label']}",
                         "identical" if t["same_bytes"] else "differ", t["same_bytes"])
-    return bc.md_table(["target", "where", "measured", "met"], body)
+    return bc.md_table(["target (issue 24)", "where", "measured", "met"], body)
 
 
 def plot(rows, path):
@@ -758,6 +830,7 @@ def report(rows, facts):
         lines += [f"## {row['dem']}", "", row["about"] + f"; tile step T = {row['tile']}, "
                   f"finest level Z = {row['max_zoom']}, {row['tiles']} tiles in the layer.", "",
                   results_table(row), ""]
+    lines += globe_lines(rows)
     lines += ["## Speed", "",
               "Tiles encoded a second: serially in this process (CPU seconds) and on a "
               f"dask.distributed LocalCluster of {DASK_WORKERS} workers, one thread each "
@@ -767,6 +840,48 @@ def report(rows, facts):
               speed_table(rows), "", "## Targets", "", targets_table(rows), "",
               "![layer bytes against the bound](terrain-bytes.png)", ""]
     return "\n".join(lines)
+
+
+SCREENSHOT = ("jacksboro", 2.0)  # the layer the globe shows: DEM, bound
+SCREENSHOT_OPTIONS = ["--width", "1200", "--height", "800", "--pitch", "-35",
+                      "--exaggeration", "2"]
+
+
+def screenshot(layer_dir, out_png, provider):
+    """T2's web/testing/terrain-screenshot.mjs on a layer: its JSON line (tiles the
+    globe requested, their bytes, ms), or None with the reason logged."""
+    script = bc.ROOT / "web" / "testing" / "terrain-screenshot.mjs"
+    if not script.exists():
+        bc.log("no", script, "- no globe picture")
+        return None
+    done = subprocess.run(["node", str(script), str(layer_dir), str(out_png), "--provider",
+                           provider, *SCREENSHOT_OPTIONS], capture_output=True, text=True,
+                          timeout=600)
+    if done.returncode != 0:
+        bc.log("terrain-screenshot failed:", done.stderr.strip()[-500:])
+        return None
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def globe_lines(rows):
+    """The globe picture and what one view streamed through each provider."""
+    row = next((r for r in rows if r.get("globe")), None)
+    if row is None or not row["globe"].get("tri"):
+        return []
+    bound = SCREENSHOT[1]
+    shots = row["globe"]
+    lines = ["## On the globe", "",
+             f"{row['dem']} at {bound:g} m, through the .tri provider (web/tri-terrain.js), "
+             "pictured by `node web/testing/terrain-screenshot.mjs DIR OUT.png "
+             + " ".join(SCREENSHOT_OPTIONS) + "` (Debian chromium, SwiftShader WebGL, "
+             "heights exaggerated 2x, 50 m contours):", "", "![the globe](terrain-globe.png)", ""]
+    body = [[p, s["tiles"], f"{s['bytes'] / 1024:.1f}", f"{s['ms'] / 1000:.1f}",
+             "yes" if s["tilesLoaded"] else "no (timeout)"]
+            for p, s in shots.items() if s]
+    lines += ["The same view through both providers (the same tiles):", "",
+              bc.md_table(["provider", "tiles requested", "KB streamed", "s until loaded",
+                           "all loaded"], body), ""]
+    return lines
 
 
 def warm(tile):
@@ -779,17 +894,24 @@ def warm(tile):
     draw_triangles([0, 1, 0], [0, 0, 1], [0, 0, 0], [[0, 1, 2]], 2)
 
 
-def run_dem(dem, bounds, tile, client, dask_bounds, workdir):
+def run_dem(dem, bounds, tile, client, dask_bounds, workdir, pictures):
     layer, grid = layer_grids(dem, tile)
     bc.log(dem.name, f"Z={layer.max_zoom}", f"{len(layer.grids)} tiles", layer.source)
     row = {"dem": dem.name, "about": dem.about, "tile": tile, "max_zoom": layer.max_zoom,
            "tiles": len(layer.grids), "source": layer.source, "bounds": []}
     for bound in bounds:
-        measured, timings, files = run_bound(layer, grid, bound, workdir / dem.name)
+        measured, timings, files = run_bound(layer, grid, bound, workdir / dem.name, client)
         if client is not None and bound in dask_bounds:
             dask_run(layer, grid, bound, workdir / dem.name, client, files, timings)
         row["bounds"].append({"bound": bound, "pipelines": [summary(m, layer) for m in measured],
                               "timings": [vars(t) for t in timings]})
+        if (dem.name, bound) == SCREENSHOT and grid is not None and pictures is not None:
+            layer_dir = workdir / dem.name / f"serial-{bound}"
+            # the same view through Cesium's own provider: its tiles and bytes (the
+            # picture is not kept: the layer has no normals, so it is drawn unlit)
+            row["globe"] = {"tri": screenshot(layer_dir, pictures / "terrain-globe.png", "tri"),
+                            "quantized-mesh": screenshot(layer_dir, workdir / "qm.png",
+                                                         "quantized-mesh")}
         for s in row["bounds"][-1]["pipelines"]:
             bc.log(f"  {bound:g} m", s["label"], f"{s['bytes'] / 1024:.1f} KB",
                    f"err {s['error']:.3f}", f"over {s['over']:.3f}", f"crack {s['crack']:.3f}")
@@ -806,7 +928,7 @@ def start_cluster():
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true",
-                        help="jacksboro only, Dask at one bound (< 3 minutes)")
+                        help="jacksboro at 2 m only (< 3 minutes)")
     parser.add_argument("--bounds", type=float, nargs="+", default=list(BOUNDS))
     parser.add_argument("--tile", type=int, default=64)
     parser.add_argument("--size", type=int, default=2049, help="the ridged DEM's side")
@@ -817,6 +939,8 @@ def main():
                         "printed, measuring nothing")
     args = parser.parse_args()
     out = pathlib.Path(args.out) if args.out else None if args.quick else bc.DOCS
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
     if args.from_log:
         with open(args.from_log) as f:
             data = [json.loads(line) for line in f if line.startswith("{")]
@@ -828,13 +952,14 @@ def main():
     if not args.no_dask:
         cluster, client = start_cluster()
         client.run(warm, args.tile)
-    dask_bounds = args.bounds[len(args.bounds) // 2:][:1] if args.quick else args.bounds
+    if args.quick:
+        args.bounds = QUICK_BOUNDS
     rows = []
     try:
         with tempfile.TemporaryDirectory() as tmp:
             for dem in dems:
-                rows.append(run_dem(dem, args.bounds, args.tile, client, dask_bounds,
-                                    pathlib.Path(tmp)))
+                rows.append(run_dem(dem, args.bounds, args.tile, client, args.bounds,
+                                    pathlib.Path(tmp), out))
                 print(json.dumps(rows[-1]), flush=True)
     finally:
         if client is not None:
@@ -859,4 +984,7 @@ def write(out, rows, facts):
 
 
 if __name__ == "__main__":
-    main()
+    # run as the module bench_terrain, so that Dask workers import its functions (and
+    # their compiled numba kernel) by name instead of unpickling copies of __main__'s
+    import bench_terrain
+    bench_terrain.main()
