@@ -20,7 +20,9 @@ from .format import MAX_SIDE  # the largest side for which int64 incircles are e
 
 Triangulation = namedtuple("Triangulation", "px py tri half count")
 """Flat arrays of a triangulation; ``count[0]`` points and ``count[1]`` triangles in use."""
-Mesh = Triangulation  # the old name, until codec/relocate.py switches at 18:45 UTC (issue 23)
+# Its name before issue 23: numba's cache indexes written by earlier versions name the
+# class, and unpickling them (before numba compares the source stamps) needs it.
+Mesh = Triangulation
 
 # Status codes returned by the kernels.
 OK = 0

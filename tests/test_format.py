@@ -221,6 +221,7 @@ def test_read_header_reads_only_the_header():
     data = codec.encode(np.full((9, 7), 5, np.uint8), chunks=[(b"zzzz", b"hello")])
     header = codec.read_header(data[:-3])
     assert (header.width, header.height, header.chunks) == (7, 9, [(b"zzzz", b"hello")])
+    assert header.level_points == header.levels == [4]  # levels: the old, documented name
     with pytest.raises(codec.TriFormatError, match="inside its header"):
         codec.read_header(data[:6])
 

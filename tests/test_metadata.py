@@ -10,7 +10,7 @@ from PIL import Image, ImageCms
 
 import codec
 from codec import metadata
-from codec.decoder import read_header
+from codec.format import read_header
 from codec.metadata import (MODEL_GEOGRAPHIC, MODEL_PROJECTED, Georef, MetadataWarning,
                             Metadata, georef_chunk, icc_chunk, metadata_of,
                             orientation_chunk, read_metadata)

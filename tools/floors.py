@@ -165,12 +165,13 @@ def floors(modules):
     return floor
 
 
-def reaches(modules, start):
-    """Every module ``start`` imports, directly or through others."""
+def reaches(modules, start, deferred=True):
+    """Every module ``start`` imports, directly or through others (with ``deferred``
+    False, only through imports at the top of a file: what importing ``start`` runs)."""
     seen, todo = set(), [start]
     while todo:
-        for target in modules[todo.pop()].imports:
-            if target not in seen:
+        for target, lazy in modules[todo.pop()].imports.items():
+            if target not in seen and (deferred or not lazy):
                 seen.add(target)
                 todo.append(target)
     return seen
@@ -210,26 +211,63 @@ def text_picture(modules):
     return "\n".join(lines)
 
 
-BOX_W, BOX_H, GAP_X, GAP_Y, MARGIN = 112, 26, 14, 64, 20
+BOX_W, BOX_H, GAP_X, GAP_Y, MARGIN, LABEL_W = 128, 26, 14, 64, 20, 60
+SIDES = {"decoder side": "#e3edfb", "encoder only": "#fbe9d7", "outer": "#eef0ee"}
+
+
+def sides(modules):
+    """Module -> "decoder side" (what `decoder` runs), "encoder only" (what `encoder` runs
+    besides), or "outer" (the CLI, plugins, tiles, exporters)."""
+    decoder = reaches(modules, "decoder") | {"decoder"} if "decoder" in modules \
+        else set()
+    encoder = reaches(modules, "encoder") | {"encoder"} if "encoder" in modules else set()
+    return {name: "decoder side" if name in decoder else "encoder only" if name in encoder
+            else "outer" for name in modules}
+
+
+def _ordered_rows(modules, rows, sweeps=4):
+    """The rows with fewer crossings: each module placed at the mean position of those
+    it imports (rows below) or of its importers (rows above), a few sweeps each way."""
+    importers = {name: [m for m in modules if name in modules[m].imports] for name in modules}
+    rows = [list(r) for r in rows]
+
+    def place(row, neighbours, at):
+        def key(name):
+            found = [at[n] for n in neighbours(name) if n in at]
+            return (sum(found) / len(found) if found else at.get(name, 0.0), name)
+        row.sort(key=key)
+
+    for _ in range(sweeps):
+        for above, below in ((False, True), (True, False)):
+            order = range(len(rows) - 2, -1, -1) if below else range(1, len(rows))
+            for i in order:
+                at = {n: j - (len(r) - 1) / 2 for r in rows for j, n in enumerate(r)}
+                place(rows[i], (lambda n: modules[n].imports) if below else
+                      (lambda n: importers[n]), at)
+    return rows
 
 
 def svg_picture(modules):
     """Plain SVG: one row of boxes per floor, the top floor at the top, an arrow per import
-    (dashed when deferred), drawn from the bottom of the importer to the top of the imported."""
-    rows = by_floor(modules)
-    floor = floors(modules)
-    width = MARGIN * 2 + 60 + max(len(r) for r in rows) * (BOX_W + GAP_X)
-    height = MARGIN * 2 + len(rows) * (BOX_H + GAP_Y)
+    (dashed when deferred) from the bottom of the importer to the top of the imported;
+    boxes coloured by `sides`."""
+    rows = _ordered_rows(modules, by_floor(modules))
+    floor, side = floors(modules), sides(modules)
+    widest = max(len(r) for r in rows)
+    width = MARGIN * 2 + LABEL_W + widest * (BOX_W + GAP_X)
+    height = MARGIN * 2 + len(rows) * (BOX_H + GAP_Y) + 20
     where = {}
     for i, row in enumerate(rows):
+        indent = (widest - len(row)) * (BOX_W + GAP_X) // 2
         for j, name in enumerate(row):
-            where[name] = (MARGIN + 60 + j * (BOX_W + GAP_X), MARGIN + i * (BOX_H + GAP_Y))
+            where[name] = (MARGIN + LABEL_W + indent + j * (BOX_W + GAP_X),
+                           MARGIN + i * (BOX_H + GAP_Y))
     out = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" '
            f'font-family="monospace" font-size="12">',
            '<defs><marker id="head" viewBox="0 0 8 8" refX="8" refY="4" markerWidth="6" '
            'markerHeight="6" orient="auto"><path d="M0,0 L8,4 L0,8 z" fill="#667"/></marker></defs>',
            f'<rect width="{width}" height="{height}" fill="white"/>']
-    for i, row in enumerate(rows):
+    for row in rows:
         out.append(f'<text x="{MARGIN}" y="{where[row[0]][1] + 17}" fill="#889">'
                    f'floor {floor[row[0]]}</text>')
     for importer, imported, lazy in arrows(modules):
@@ -239,8 +277,16 @@ def svg_picture(modules):
                    f'y2="{y2}" stroke="#99a" stroke-width="0.8"{dash} marker-end="url(#head)"/>')
     for name, (x, y) in where.items():
         out.append(f'<rect x="{x}" y="{y}" width="{BOX_W}" height="{BOX_H}" rx="4" '
-                   f'fill="#eef3fb" stroke="#446"/>')
+                   f'fill="{SIDES[side[name]]}" stroke="#446"/>')
         out.append(f'<text x="{x + BOX_W // 2}" y="{y + 17}" text-anchor="middle">{name}</text>')
+    x = MARGIN + LABEL_W
+    for label, colour in SIDES.items():
+        out.append(f'<rect x="{x}" y="{height - MARGIN - 12}" width="14" height="14" '
+                   f'fill="{colour}" stroke="#446"/>')
+        out.append(f'<text x="{x + 20}" y="{height - MARGIN}">{label}</text>')
+        x += 150
+    out.append(f'<text x="{x}" y="{height - MARGIN}" fill="#667">{summary(modules)}; '
+               'dashed: deferred imports</text>')
     out.append("</svg>")
     return "\n".join(out) + "\n"
 

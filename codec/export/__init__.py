@@ -18,7 +18,17 @@ OBJ, PLY and STL are written here (PLY in binary with float64 coordinates, STL i
 float32, so large georeferenced coordinates lose precision there); GLB through trimesh;
 quantized-mesh by `codec.export.terrain`. trimesh is the ``mesh`` extra.
 """
-from .formats import FORMATS, write_mesh
-from .geometry import Mesh, build_mesh
+from typing import TYPE_CHECKING
+
+from .._lazy import lazy_names
+
+if TYPE_CHECKING:
+    from .formats import FORMATS, write_mesh
+    from .geometry import Mesh, build_mesh
 
 __all__ = ["FORMATS", "Mesh", "build_mesh", "write_mesh"]
+
+# imported when first used: `codec.export.terrain`, which the terrain layers use alone,
+# then runs neither the writers (nor Pillow) nor the decoder
+__getattr__ = lazy_names(__name__, {"FORMATS": "formats", "write_mesh": "formats",
+                                    "Mesh": "geometry", "build_mesh": "geometry"})

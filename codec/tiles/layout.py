@@ -40,8 +40,9 @@ def spans(n, tile):
 
 @dataclass(frozen=True)
 class Layout:
-    """The fixed part of a tile set: raster size, tile step, sample layout, levels, and
-    where the raster is (a `codec.metadata.Georef` of its level 0, or None)."""
+    """The fixed part of a tile set: raster size, tile step, sample layout, pyramid
+    levels (``levels``: the tile-set spec's field, not a .tri file's levels of points),
+    and where the raster is (a `codec.metadata.Georef` of its level 0, or None)."""
     width: int
     height: int
     tile: int
