@@ -355,6 +355,7 @@ def test_bad_input_is_a_clear_error_and_leaves_no_directory(tmp_path, dem):
         (dict(dem=dem, georef=LONLAT, max_zoom=99), "max_zoom"),
         (dict(dem=np.zeros((9, 9, 3), np.float32), georef=LONLAT), "one height"),
         (dict(dem=dem, georef=Georef((STEP, 0, 179.99, 0, -STEP, 46))), "antimeridian"),
+        (dict(dem=dem * 3, georef=LONLAT, tile=256, max_error=0.2), "a smaller tile"),
     ]
     for args, message in cases:
         args = dict(dict(max_error=1.0), **args)

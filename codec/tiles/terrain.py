@@ -191,7 +191,8 @@ def write_terrain(dem, out_dir, *, max_error, tile=DEFAULT_TILE, max_zoom=None,
     Parameters
     ----------
     dem : path, array or TerrainGrid
-        The DEM (see `TerrainGrid`; ``georef``, ``tile`` and ``max_zoom`` make one).
+        The DEM (see `TerrainGrid`; ``georef``, ``tile`` and ``max_zoom`` make one, and
+        are not read for a TerrainGrid).
     out_dir : path
         A directory that does not exist or is empty; the layer is written beside it and
         moved there when whole, so a failed run leaves nothing.
@@ -219,6 +220,8 @@ def write_terrain(dem, out_dir, *, max_error, tile=DEFAULT_TILE, max_zoom=None,
         dem, georef=georef, tile=tile, max_zoom=max_zoom)
     bounds = [level_max_error(options.max_error, z, grid.max_zoom, options.coarsen)
               for z in range(grid.max_zoom + 1)]
+    for z, bound in enumerate(bounds):  # a bound the u/v rounding alone breaks: now
+        level_targets(bound, grid.height_range, 0.0, grid.uv_shift(z))
     parent = os.path.dirname(os.path.abspath(out_dir))
     os.makedirs(parent, exist_ok=True)
     staging = tempfile.mkdtemp(prefix=f".{os.path.basename(out_dir)}.", dir=parent)
