@@ -15,6 +15,14 @@ caller's setting, so a ``jit_noalloc`` kernel may call a ``jit`` one that alloca
 every array as seven words, so the per-row and per-pixel helpers would otherwise cost
 more in calls than in work. What such a helper calls is inlined too.
 
+``jit_step`` is ``jit_noalloc`` for a step of one kernel: numba inlines its code into the
+caller's before typing, so it is compiled once, as part of the caller, not as a kernel
+of its own. A kernel that calls another links the callee's code and optimises it again,
+so a chain of kernels compiles the deepest ones once per level: relocation's visit, four
+kernels deep, compiled for 29 CPU s cold, as steps of one kernel for 19 s. Numba may type
+a call inside such a step more than once, compiling the callee each time: steps call
+kernels only with arguments of settled types (not a tuple a step returned).
+
 Compiling happens on the first call of each kernel after an install or an upgrade (a
 new user's first encode and decode); `CompileNotice` says so on stderr, with a line per
 kernel compiled.
@@ -28,6 +36,7 @@ from numba.core import event
 jit = numba.njit(cache=True, nogil=True, _nrt=True)
 jit_noalloc = numba.njit(cache=True, nogil=True, _nrt=False)
 jit_inline = numba.njit(cache=True, nogil=True, _nrt=False, forceinline=True)
+jit_step = numba.njit(cache=True, nogil=True, _nrt=False, inline="always")
 
 
 class CompileNotice(event.Listener):

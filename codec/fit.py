@@ -283,8 +283,8 @@ def _cached(cache, triangles, k, moved, visit):
     if a == moved or b == moved or c == moved:
         return -1
     h, a, b, c = _hash_slot(a, b, c)
+    key = cache.slot_key
     while cache.slot_visit[h] == visit:
-        key = cache.slot_key
         if key[h, 0] == a and key[h, 1] == b and key[h, 2] == c:
             return key[h, 3]
         h = (h + 1) & (HASH_SLOTS - 1)

@@ -33,7 +33,7 @@ import numba
 import numpy as np
 
 from . import delaunay, fit
-from ._jit import jit, jit_noalloc
+from ._jit import jit_noalloc, jit_step
 from .coded_image import image3
 from .vertex_region import (MAX_FREE, MAX_REGION, base_mesh, free_region, local_triangles,
                             new_local_meshes, new_region, new_sweep_mesh, release,
@@ -70,7 +70,7 @@ def _new_worker(channels):
                   sums=sums)
 
 
-@jit_noalloc
+@jit_step
 def _best_move(shared, worker, v, nfree, e_old, visit, area):
     """The candidate pixel of ``v`` that lowers the region's error most (by more than
     `MIN_GAIN`): ``(x, y, triangle count)``, its triangles over R in ``region.best`` and
@@ -119,7 +119,7 @@ def _best_move(shared, worker, v, nfree, e_old, visit, area):
     return best_x, best_y, best_n
 
 
-@jit_noalloc
+@jit_step
 def _move(points, sweep, region, v, count, x, y, nreg, visit):
     """Move ``v`` to ``(x, y)`` with the mesh triangles ``region.best[:nreg]`` over R, and
     set the refit values of it and its 1-ring (of ``region.ring[:count]``); False
@@ -138,7 +138,7 @@ def _move(points, sweep, region, v, count, x, y, nreg, visit):
     return True
 
 
-@jit_noalloc
+@jit_step
 def _visit(shared, worker, v, strip):
     """Move vertex ``v`` to its best candidate, if any lowers the error; 1 if it moved.
 
@@ -164,7 +164,7 @@ def _visit(shared, worker, v, strip):
     return moved
 
 
-@jit
+@jit_noalloc
 def _visit_all(shared, worker, vertices, strip, in_strip, waits):
     """Visit ``vertices`` in order with a thread's ``worker``; the number of moves.
 

@@ -150,9 +150,8 @@ def free_region(points, sweep, region, count, visit):
     ``region.ring[:count]``: BFS levels ascend) in ``sweep.free_index`` and list their
     triangles, the region R, in ``region.triangles``. Returns (free count, triangle
     count, twice R's area), the counts -1 if a limit is exceeded."""
-    px, py, ring, level, free_index = points.px, points.py, region.ring, sweep.ring_level, \
-        sweep.free_index
-    tri, triangle_visit = sweep.mesh.tri, sweep.triangle_visit
+    px, py, ring, level = points.px, points.py, region.ring, sweep.ring_level
+    tri, triangle_visit, free_index = sweep.mesh.tri, sweep.triangle_visit, sweep.free_index
     nfree = 0
     for k in range(count):
         if level[ring[k]] > 1:
