@@ -38,6 +38,7 @@ from dataclasses import dataclass, field
 
 import matplotlib.cbook
 import matplotlib.pyplot as plt
+import matplotlib.ticker
 import numba
 import numpy as np
 
@@ -167,34 +168,6 @@ class LayerGrids:
 
     def level(self, z):
         return sorted(k for k in self.grids if k[0] == z)
-
-
-def resample(dem, rect, tile):
-    """Bilinear samples of ``dem`` at a tile's (T+1)^2 grid, clamped at the DEM's edge
-    (the interim grids of this benchmark, before T1's writer)."""
-    dlon, _, west, _, mdlat, north = dem.transform
-    tw, ts, te, tn = rect
-    lon = tw + np.arange(tile + 1) * (te - tw) / tile
-    lat = tn - np.arange(tile + 1) * (tn - ts) / tile
-    h, w = dem.heights.shape
-    col = np.clip((lon - west) / dlon - 0.5, 0, w - 1)
-    row = np.clip((lat - north) / mdlat - 0.5, 0, h - 1)
-    c0, r0 = np.minimum(col.astype(int), w - 2), np.minimum(row.astype(int), h - 2)
-    fc, fr = (col - c0)[None], (row - r0)[:, None]
-    g = dem.heights.astype(np.float64)
-    top = g[np.ix_(r0, c0)] * (1 - fc) + g[np.ix_(r0, c0 + 1)] * fc
-    bottom = g[np.ix_(r0 + 1, c0)] * (1 - fc) + g[np.ix_(r0 + 1, c0 + 1)] * fc
-    return (top * (1 - fr) + bottom * fr).astype(np.float32)
-
-
-def cut_grids(dem, tile):
-    """Interim `LayerGrids` cut here (no T1 writer yet): finest level the first whose
-    grid spacing is at most the DEM's."""
-    dlat = -dem.transform[4]
-    max_zoom = int(np.ceil(np.log2(180.0 / (tile * dlat))))
-    grids = {(z, x, y): resample(dem, tile_rect(z, x, y), tile)
-             for z in range(max_zoom + 1) for x, y in tiles_meeting(dem.bounds, z)}
-    return LayerGrids(tile, max_zoom, dem.bounds, grids, "cut by bench_terrain (interim)")
 
 
 # ---------------------------------------------------------------------------- peers
@@ -523,12 +496,6 @@ def matching_edges(drawn):
 
 # ---------------------------------------------------------------------------- pipelines
 
-def interim_tri_tile(grid, max_error):
-    """Until T1's writer: one .tri per tile grid, each refined on its own (no shared
-    edges)."""
-    return codec.encode(np.asarray(grid, np.float32), max_error=max_error)
-
-
 def encode_all(fn, args, client=None):
     """``[fn(*a) for a in args]``, serially or as one Dask task each; with the CPU and
     wall seconds it took (CPU: this process's, so only meaningful serially)."""
@@ -566,12 +533,9 @@ def heightmap_measured(layer, bound, finest):
 
 
 def layer_grids(dem, tile):
-    """The layer's height grids from T1's `codec.tiles.terrain.TerrainGrid` (the very
-    heights its writer codes), or cut here while it does not exist yet."""
-    try:
-        from codec.tiles.terrain import TerrainGrid
-    except ImportError:
-        return cut_grids(dem, tile), None
+    """The layer's height grids from `codec.tiles.terrain.TerrainGrid` (the very heights
+    its writer codes) and the TerrainGrid."""
+    from codec.tiles.terrain import TerrainGrid
     grid = TerrainGrid(dem.heights, georef=dem.georef, tile=tile)
     grids = {(z, x, y): np.asarray(grid.heights(z, x, y), np.float32)
              for z in range(grid.max_zoom + 1) for x, y in grid.tiles(z)}
@@ -585,13 +549,9 @@ def read_layer(out_dir, keys, suffix):
 
 
 def tri_pipelines(layer, grid, bound, out_dir, client=None):
-    """(a) and (b): T1's writer on the layer's grid, timed; its .tri and .terrain bytes.
-    Before T1's writer exists: (a) from `interim_tri_tile`, no (b)."""
+    """(a) and (b): the layer's writer on its TerrainGrid, timed; the .tri and .terrain
+    bytes of every tile."""
     keys = sorted(layer.grids)
-    if grid is None:
-        args = [(layer.grids[k], layer.max_error(bound, k[0])) for k in keys]
-        tri, cpu, wall = encode_all(interim_tri_tile, args, client)
-        return dict(zip(keys, tri)), None, cpu, wall
     from codec.tiles.terrain import write_terrain
     out_dir.parent.mkdir(parents=True, exist_ok=True)
     cpu, wall = time.process_time(), time.perf_counter()
@@ -630,15 +590,13 @@ def run_bound(layer, grid, bound, workdir, client=None):
     keys = sorted(layer.grids)
     out, timings = [], []
     tri, terrain, cpu, wall = tri_pipelines(layer, grid, bound, workdir / f"serial-{bound}")
-    timings.append(Timing("(a)+(b) .tri and .terrain" if terrain else "(a) .tri (interim)",
-                          len(keys), cpu, wall))
+    timings.append(Timing("(a)+(b) .tri and .terrain", len(keys), cpu, wall))
     m = measure("(a) .tri", tri, layer, bound, draw_all(tri_mesh_surface, tri, client))
     m.raster_error = max(float(np.abs(tri_surface(v) - layer.grids[k]).max()
                              / layer.max_error(bound, k[0])) for k, v in tri.items())
     out.append(m)
-    if terrain is not None:
-        out.append(measure("(b) .terrain (ours)", terrain, layer, bound,
-                           draw_all(qm_surface, terrain, client, tile=layer.tile)))
+    out.append(measure("(b) .terrain (ours)", terrain, layer, bound,
+                       draw_all(qm_surface, terrain, client, tile=layer.tile)))
     files, cpu, wall = encode_all(delatin_tile, delatin_args(layer, bound, True))
     timings.append(Timing("(c) pydelatin + quantized-mesh-encoder", len(keys), cpu, wall))
     delatin = dict(zip(keys, files))
@@ -756,17 +714,15 @@ def targets_table(rows):
             add(".tri layer <= 1/4 of pydelatin + qm-encoder's bytes", where,
                 f"{tri['bytes'] / peer:.3f} of (c*), {tri['bytes'] / used:.3f} of (c)",
                 tri["bytes"] <= peer / 4)
-            ours = by.get("(b) .terrain (ours)")
-            if ours:
-                add("our .terrain layer <= pydelatin + qm-encoder's bytes", where,
-                    f"{ours['bytes'] / peer:.3f} of (c*), {ours['bytes'] / used:.3f} of (c)",
-                    ours["bytes"] <= peer)
+            ours = by["(b) .terrain (ours)"]
+            add("our .terrain layer <= pydelatin + qm-encoder's bytes", where,
+                f"{ours['bytes'] / peer:.3f} of (c*), {ours['bytes'] / used:.3f} of (c)",
+                ours["bytes"] <= peer)
             for s in (tri, ours):
-                if s:
-                    add("every level within its bound, no crack", f"{where}, {s['label']}",
-                        f"worst {s['over']:.3f} of the bound, crack {s['crack']:.4f} m",
-                        s["over"] <= 1.0 and s["crack"] <= CRACK_TOLERANCE
-                        and s["uncovered"] == 0)
+                add(f"every level within its bound, no crack (< {CRACK_TOLERANCE * 1000:g} mm)",
+                    f"{where}, {s['label']}",
+                    f"worst {s['over']:.3f} of the bound, crack {s['crack']:.4f} m",
+                    s["over"] <= 1.0 and s["crack"] <= CRACK_TOLERANCE and s["uncovered"] == 0)
             for t in b["timings"]:
                 if t.get("same_bytes") is not None:
                     add("same bytes serially and on 2 Dask workers", f"{where}, {t['label']}",
@@ -795,48 +751,71 @@ def plot(rows, path):
         ax.set_xlabel("max error at the finest level (m)")
         ax.set_ylabel("layer KB (gzip for quantized-mesh and heightmaps)")
         ax.set_title(f"{row['dem']}: T = {row['tile']}, Z = {row['max_zoom']}", fontsize=10)
-    bc.finish_plot(fig, axes[0], path)
+        ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+        ax.grid(True, which="both", alpha=0.3)
+    handles, labels = axes[0][0].get_legend_handles_labels()
+    fig.tight_layout(rect=(0, 0.14, 1, 1))
+    fig.legend(handles, labels, loc="lower center", ncol=3, fontsize=8)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
 
 
 def report(rows, facts):
     """docs/bench_terrain.md's text."""
     lines = ["# Terrain layers for CesiumJS (issue 24): bytes at equal maximum error", "",
-             f"Generated by `{facts['command']}` in {facts['seconds']:.0f} s on "
+             f"Generated by `{facts['command']}`"
+             + (" (this report rebuilt from its rows by `--from-log`)" if facts.get("rebuilt")
+                else "") + f" in {facts['seconds']:.0f} s on "
              f"{facts['date']} on a machine shared by ~6 sessions (1-minute load average "
              f"{facts['load']:.1f} at the end: times are upper bounds, bytes and errors are "
              f"exact); codec {facts['codec']}; heights from {facts['grids']}.", "",
              facts["machine"], "",
-             "Every pipeline codes the same per-tile height grids: the layer's (T+1)^2 "
-             "heights a tile in Cesium's geographic tiling, level z held to e * 2^(Z - z). "
-             "(a) the layer's .tri files; (b) its .terrain (quantized-mesh, gzip) files, the "
-             "same meshes; (c) `pydelatin.Delatin(heights, max_error=e_z)` on each tile, "
-             "`pydelatin.util.rescale_positions` to the tile and "
-             "`quantized_mesh_encoder.encode(..., bounds=tile)`, vertices renumbered in "
-             "first-use order, gzip -9 (the row below it: the same meshes numbered as "
-             "pydelatin leaves them, which the READMEs' example writes); (d) Cesium's "
-             "heightmap-1.0, 65x65 uint16 (h + 1000) * 5, child mask, one-byte water mask, "
-             "gzip -9, at the coarsest finest level whose drawing meets the bound "
-             "(levels 0..L), and beside it at the layer's own levels when that differs.", "",
-             "Errors are measured on what was written, decoded: `codec.decode` for .tri, "
-             "quantized-mesh-tile's reader (its u, v, h as Cesium draws them) for .terrain, "
-             "Cesium's `HeightmapTerrainData.interpolateHeight` triangle rule for heightmaps; "
-             "max |drawn - grid| over every grid point of every tile of level Z (for (d), "
-             "of its drawing at level Z's grid points); 'worst level error / its bound' "
-             "is the largest over the levels. A crack is the largest height difference "
-             "two same-level neighbours draw at the grid points of their shared edge "
-             "(Cesium hides what is left with skirts). '/ (c)' is the layer's bytes over "
-             "(c)'s.", ""]
+             "Every pipeline codes the same per-tile height grids, "
+             "`codec.tiles.terrain.TerrainGrid.heights(z, x, y)`: (T+1)^2 heights a tile in "
+             "Cesium's geographic tiling, level z held to e * 2^(Z - z) (layer.json's "
+             "`tri.maxError`, checked). (a) the layer's .tri files and (b) its .terrain "
+             "files (quantized-mesh, gzip), both from `write_terrain(grid, DIR, "
+             "max_error=e)`: the same meshes. (c) `pydelatin.Delatin(heights, "
+             "max_error=e_z)` on each tile, `pydelatin.util.rescale_positions` to the tile, "
+             "`quantized_mesh_encoder.encode(..., bounds=tile)` with the vertices renumbered "
+             "in first-use order, gzip -9; the row below it is the same meshes numbered as "
+             "pydelatin leaves them, which is what the READMEs' example writes (the "
+             "encoder's high-water-mark index code assumes first-use order: out of order "
+             "the codes wrap modulo 2^16; Cesium decodes them right, gzip does worse). "
+             "(c*) is (c) held to the bound: pydelatin's own error ignores the encoder's "
+             "float32 positions and truncated u, v, h, so the written tiles err up to a few "
+             "per cent past max_error; (c*) gives pydelatin one max_error a level, "
+             "tightened until every tile as written is within the level's bound (one a "
+             "level, not one a tile, so that neighbours keep choosing the same edge "
+             "vertices: tile by tile, the edges part and crack by up to 20 m). (d) Cesium's "
+             "heightmap-1.0: 65x65 uint16 (h + 1000) * 5, child mask, one-byte water mask, "
+             "gzip -9, at the coarsest finest level L whose drawing of the level-Z grids "
+             "meets the bound (levels 0..L; with T = 64 its samples at level Z are the grid "
+             "itself, so L = Z is always within the 0.1 m of its height step).", "",
+             "Errors are of what was written, decoded and drawn the way a globe draws it: "
+             "the .tri's mesh (`codec.decode_mesh`) and each .terrain as quantized-mesh-tile "
+             "reads it (its u, v, h) linear on their triangles, heightmaps by Cesium's "
+             "`HeightmapTerrainData.interpolateHeight` triangle rule; max |drawn - grid| "
+             "over every grid point of every tile of level Z ((d): its drawing at level Z's "
+             "grid points); 'worst level error / its bound' is the largest over the levels. "
+             "A crack is the largest height difference two same-level neighbours draw at "
+             "the grid points of their shared edge; 'shared edges, same vertices' counts the "
+             "shared edges both tiles list the same vertices on. Bytes are the files as "
+             "stored and served (.terrain and heightmaps gzipped, .tri as is); "
+             "'/ (c*)' is the layer's bytes over (c*)'s.", ""]
     for row in rows:
         lines += [f"## {row['dem']}", "", row["about"] + f"; tile step T = {row['tile']}, "
                   f"finest level Z = {row['max_zoom']}, {row['tiles']} tiles in the layer.", "",
                   results_table(row), ""]
-    lines += globe_lines(rows)
+    lines += findings(rows) + globe_lines(rows)
     lines += ["## Speed", "",
               "Tiles encoded a second: serially in this process (CPU seconds) and on a "
               f"dask.distributed LocalCluster of {DASK_WORKERS} workers, one thread each "
               "(wall seconds, workers warmed first), on the 2 cores shared by ~6 sessions. "
               "(a)+(b) is T1's writer (`codec.tiles.terrain.write_terrain` on the "
-              "TerrainGrid: both files of every tile); (c) and (d) start from the grids.", "",
+              "TerrainGrid: both files of every tile); (c), (c*) and (d) start from the "
+              "grids ((c*) with its rounds of tightening, one task a level, so not on Dask).",
+              "",
               speed_table(rows), "", "## Targets", "", targets_table(rows), "",
               "![layer bytes against the bound](terrain-bytes.png)", ""]
     return "\n".join(lines)
@@ -861,6 +840,25 @@ def screenshot(layer_dir, out_png, provider):
         bc.log("terrain-screenshot failed:", done.stderr.strip()[-500:])
         return None
     return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def findings(rows):
+    """The ratios the tables hold, summed up over every DEM and bound."""
+    def span(label, over=PEER):
+        ratios = [by(b)[label]["bytes"] / by(b)[over]["bytes"] for r in rows for b in r["bounds"]]
+        return f"{min(ratios):.3f}..{max(ratios):.3f}"
+
+    def by(b):
+        return {s["label"].split(" to level")[0]: s for s in b["pipelines"]}
+
+    hm = "(d) heightmap-1.0"
+    return ["## In short", "",
+            f"Layer bytes over (c*)'s, over every DEM and bound: (a) .tri {span('(a) .tri')}, "
+            f"(b) our .terrain {span('(b) .terrain (ours)')}, (c) as used {span(AS_USED)}, "
+            f"(d) heightmap-1.0 {span(hm)}; (a) over (d) {span('(a) .tri', hm)}. "
+            "With 65x65 tiles the heightmap, exact to its 0.1 m height step, is smaller than "
+            "any quantized-mesh layer at these bounds; the .tri layer is smaller than both.",
+            ""]
 
 
 def globe_lines(rows):
@@ -905,7 +903,7 @@ def run_dem(dem, bounds, tile, client, dask_bounds, workdir, pictures):
             dask_run(layer, grid, bound, workdir / dem.name, client, files, timings)
         row["bounds"].append({"bound": bound, "pipelines": [summary(m, layer) for m in measured],
                               "timings": [vars(t) for t in timings]})
-        if (dem.name, bound) == SCREENSHOT and grid is not None and pictures is not None:
+        if (dem.name, bound) == SCREENSHOT and pictures is not None:
             layer_dir = workdir / dem.name / f"serial-{bound}"
             # the same view through Cesium's own provider: its tiles and bytes (the
             # picture is not kept: the layer has no normals, so it is drawn unlit)
@@ -944,7 +942,7 @@ def main():
     if args.from_log:
         with open(args.from_log) as f:
             data = [json.loads(line) for line in f if line.startswith("{")]
-        return write(out, data[:-1], data[-1])
+        return write(out, data[:-1], dict(data[-1], rebuilt=True))
     start = time.perf_counter()
     dems = [jacksboro_dem()] + ([] if args.quick else [ridged_dem(args.size)])
     warm(args.tile)
