@@ -119,7 +119,7 @@ def ridged_dem(size=2049, seed=7, spacing_deg=180.0 / (2 ** RIDGED_ZOOM * 64)):
     rng = np.random.default_rng(seed)
     z = np.zeros((size, size))
     weight = np.ones((size, size))
-    spacing, amp = 256, 1.0  # ridges ~7 km apart; median slope ~11 degrees
+    spacing, amp = 256, 1.0  # ridges ~7 km apart; median slope 23 degrees
     while spacing >= 2:
         signal = (1.0 - np.abs(smooth_noise(size, spacing, rng))) ** 2 * weight
         z += amp * signal
