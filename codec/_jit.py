@@ -19,9 +19,10 @@ more in calls than in work. What such a helper calls is inlined too.
 caller's before typing, so it is compiled once, as part of the caller, not as a kernel
 of its own. A kernel that calls another links the callee's code and optimises it again,
 so a chain of kernels compiles the deepest ones once per level: relocation's visit, four
-kernels deep, compiled for 29 CPU s cold, as steps of one kernel for 19 s. Numba may type
-a call inside such a step more than once, compiling the callee each time: steps call
-kernels only with arguments of settled types (not a tuple a step returned).
+kernels deep, compiled in 29 CPU s cold, its steps in one kernel in 19 s (one load), and
+15 s, with the region fit's helpers as steps of `fit.region_fit` 12 s (another load).
+Numba may type a call inside such a step more than once, compiling the callee each time:
+steps call kernels only with arguments of settled types (not a tuple a step returned).
 
 Compiling happens on the first call of each kernel after an install or an upgrade (a
 new user's first encode and decode); `CompileNotice` says so on stderr, with a line per

@@ -18,7 +18,7 @@ from collections import namedtuple
 import numpy as np
 
 from . import delaunay, raster
-from ._jit import jit, jit_inline, jit_noalloc
+from ._jit import jit, jit_inline, jit_noalloc, jit_step
 from .raster import walk_next, walk_span, walk_start
 
 
@@ -255,7 +255,7 @@ def _hash_slot(a, b, c):
     return ((a * 73856093) ^ (b * 19349663) ^ (c * 83492791)) & (HASH_SLOTS - 1), a, b, c
 
 
-@jit_noalloc
+@jit_step
 def _store(cache, triangles, k, visit, work):
     """Keep the sums in ``work`` as those of triangle ``triangles[k]``, in row k of the
     cache, and enter that row in the hash table (open addressing)."""
@@ -275,7 +275,7 @@ def _store(cache, triangles, k, visit, work):
     cache.slot_key[h, 3] = k
 
 
-@jit_noalloc
+@jit_step
 def _cached(cache, triangles, k, moved, visit):
     """The cache's row of triangle ``triangles[k]`` (same cyclic order), or -1. Triangles
     with the vertex ``moved`` never match (their shape changed)."""
@@ -291,7 +291,7 @@ def _cached(cache, triangles, k, moved, visit):
     return -1
 
 
-@jit_inline
+@jit_step
 def _triangle_sums(points, image, triangles, k, store, moved, visit, work, cache):
     """The pixel sums of triangle ``triangles[k]`` into ``work``, in its vertex order, or
     in that of ``cache.corners[j]`` for the returned ``j >= 0``.
@@ -316,7 +316,7 @@ def _triangle_sums(points, image, triangles, k, store, moved, visit, work, cache
     return -1
 
 
-@jit_noalloc
+@jit_step
 def _cholesky_solve(normal, rhs, solution, nfree, error):
     """Solve ``normal solution = rhs`` (Cholesky, in place in normal's lower half);
     returns ``error - rhs . solution``, or inf if singular.
