@@ -1,3 +1,4 @@
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numba
@@ -6,9 +7,10 @@ import pytest
 from PIL import Image
 
 import naive
-from codec import delaunay, fit, refine
+from codec import delaunay, fit, refine, vertex_region
 from codec import relocate as relocate_module
 from codec.relocate import relocate
+from test_delaunay import canonical
 
 DATA = Path(__file__).parent / "data"
 
@@ -214,3 +216,30 @@ def test_later_passes_revisit_the_rings_around_moved_vertices():
     two = {int(u) for t in triangles if one & set(t.tolist()) for u in t}
     assert set(np.flatnonzero(relocate_module._near(mesh, changed, 1))) == one
     assert set(np.flatnonzero(relocate_module._near(mesh, changed, 2))) == two
+
+
+def test_a_sweep_keeps_its_mesh_the_delaunay_triangulation_of_the_moved_points():
+    image = moon(48, 48)
+    points = refined(image, 70)
+    n = len(points)
+    img = np.ascontiguousarray(image, np.float32)  # as relocate reads it
+    px, py = points[:, 0].copy(), points[:, 1].copy()
+    owner = np.full((48, 48), -1, np.int64)
+    owner[py, px] = np.arange(n)
+    state = relocate_module.Points(px, py, img[py, px].astype(np.float64), owner)
+    state.values[:] = fit.delaunay_fit(points, img, state.values)[1]
+    shared = relocate_module.Shared(state, img,
+                                    relocate_module.Candidates(1, relocate_module._offsets(2),
+                                                               False),
+                                    vertex_region.new_sweep_mesh(n))
+    with ThreadPoolExecutor(1) as pool:
+        moved = relocate_module._sweep(shared, [relocate_module._new_worker(1)],
+                                       np.arange(4, n), np.zeros(n, np.int64), pool,
+                                       np.ones(n, np.bool_))
+    assert moved > 0 and (np.stack([px, py], 1) != points).any()
+    mesh, now = shared.sweep.mesh, np.stack([px, py], 1)
+    triangles = mesh.tri[:3 * mesh.count[1]].reshape(-1, 3)
+    _, expected = delaunay.triangulate(now[4:], 48, 48)
+    assert canonical(now, triangles) == canonical(now, expected)
+    for u in range(n):  # each vertex's triangle, which its star starts from, holds it
+        assert u in triangles[shared.sweep.vertex_triangle[u]]
