@@ -16,7 +16,7 @@ mkdir -p docs
 
 # Each script writes docs/bench_<name>.md; the report follows this order, and
 # bench_progressive.py's closing table of targets (docs/bench_targets.md) ends it.
-scripts=(refine rd progressive bounded speed format scale)
+scripts=(refine rd progressive bounded speed format scale terrain)
 if [ "$run" = 1 ]; then
     # bench_progressive's JPEG XL peer: cjxl/djxl from Debian's libjxl-tools
     if ! command -v djxl >/dev/null && command -v apt-get >/dev/null; then
