@@ -65,6 +65,7 @@ Worker = namedtuple("Worker", "region meshes fit sums")
 
 
 def _new_worker(channels):
+    """An empty `Worker` for an image of ``channels`` channels."""
     fit_work, sums = fit.region_scratch(MAX_FREE, MAX_REGION, channels)
     return Worker(region=new_region(channels), meshes=new_local_meshes(), fit=fit_work,
                   sums=sums)
