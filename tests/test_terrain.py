@@ -1,6 +1,7 @@
 """Terrain layers (codec.tiles.terrain): Cesium's geographic tiles, layer.json, each level
 within its bound, identical shared edges at every level, normals, gzip, sources in other
 CRSs, Dask runs equal to the serial one, bad input."""
+import dataclasses
 import gzip
 import io
 import json
@@ -11,7 +12,9 @@ import pytest
 
 from codec import decoder, metadata
 from codec.metadata import MODEL_GEOGRAPHIC, Georef
+from codec.options import TileOptions
 from codec.tiles import geographic, terrain
+from codec.tiles.encode import encode_tile, make_targets
 
 reader = pytest.importorskip("quantized_mesh_tile.terrain")
 
@@ -198,8 +201,27 @@ def test_a_steep_dem_keeps_the_bound_through_quantized_mesh_rounding(tmp_path, d
     _check_meshes(grid, tmp_path / "steep", [grid.max_zoom])
 
 
+def test_the_quantizer_step_costs_few_vertices():
+    # the mesh held to the level's targets against the mesher's own at the full bound with
+    # heights unquantized: 1.13x at a step of bound / 8, 1.62x at bound / 2 (the picture
+    # held to bound - step/2, vertex heights on a coarse lattice)
+    grid = terrain.TerrainGrid(_dem(129), georef=LONLAT, tile=64)
+    z, bound = grid.max_zoom, 2.0
+    held = own = 0
+    for x, y in grid.tiles(z):
+        heights = grid.heights(z, x, y)
+        targets = terrain.level_targets(bound, grid.height_range, float(np.ptp(heights)),
+                                        grid.uv_shift(z))
+        unquantized = dataclasses.replace(make_targets(
+            np.float32, 1, [grid.height_range], TileOptions(max_error=bound / 1000)),
+            max_error=bound)
+        held += len(decoder.decode_mesh(encode_tile(heights, targets, 64 * 64))[0])
+        own += len(decoder.decode_mesh(encode_tile(heights, unquantized, 64 * 64))[0])
+    assert held <= 1.2 * own
+
+
 def test_tiles_spanning_more_than_32767_steps_take_a_coarser_step():
-    # a tile of 3,000 m of heights at a bound of 0.1 m: steps of 0.05 m would be 60,000
+    # a tile of 3,000 m of heights at a bound of 0.1 m: steps of 0.0125 m would be 240,000
     targets = terrain.level_targets(0.1, (0.0, 4000.0), 3000.0)
     assert targets.quantizer.step == pytest.approx(3000 / (32767 - 8))
     assert targets.max_error == pytest.approx(0.1 - targets.quantizer.step / 2)

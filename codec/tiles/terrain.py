@@ -35,7 +35,10 @@ from .surface import DEFAULT_TILE
 
 MAX_ZOOM = 24  # about 2 cm between samples of 64-step tiles
 MAX_TILES = 1 << 20
-STEP_FRACTION = 2  # the .tri step is half a level's bound: fewest .tri bytes of 2, 4, 8
+# the .tri step is an eighth of a level's bound: a coarser step costs vertices (the picture
+# held to bound - step/2, vertex heights on a coarse lattice): jacksboro at 5 m, step
+# bound/2, /8, /64: 133,433, 101,124, 95,238 vertices (pydelatin held to the bound 94,837)
+STEP_FRACTION = 8
 
 
 class TerrainGrid:
