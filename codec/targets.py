@@ -140,8 +140,12 @@ def validate(points=None, density=None, rmse=None, psnr=None, max_error=None,
             # 0 dB is an error as large as the peak itself: any flat picture meets it
             raise ValueError(f"psnr must be a positive number of dB, got {psnr!r}")
     if levels is not None:
-        from .format import MAX_LEVELS  # only here: format loads the coder's kernels
-        if not (int(levels) == levels and 1 <= levels <= MAX_LEVELS):
+        from .format import MAX_LEVELS  # here, so that targets stays on the ground floor
+        try:
+            whole = int(levels) == levels and 1 <= levels <= MAX_LEVELS
+        except (TypeError, ValueError):
+            whole = False
+        if not whole:
             raise ValueError(f"levels must be an integer in 1..{MAX_LEVELS}, got {levels!r}")
     if density is not None:
         given = number("density", density)

@@ -144,3 +144,10 @@ def test_tile_options_are_checked_when_made(options, message):
         codec.TileOptions(**options)
     with pytest.raises(TypeError):
         codec.TileOptions.of(codec.TileOptions(max_error=1), tile=3)
+
+
+@pytest.mark.parametrize("levels", ["x", 2.5, 0, 256])
+def test_a_levels_that_is_no_whole_number_in_range_is_refused_by_name(levels):
+    # "x" used to escape as int()'s own "invalid literal" message
+    with pytest.raises(ValueError, match=r"levels must be an integer in 1\.\.255"):
+        targets.validate(levels=levels)
