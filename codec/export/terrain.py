@@ -21,11 +21,9 @@ import struct
 import numpy as np
 
 from ..metadata import MODEL_GEOGRAPHIC, MODEL_UNKNOWN
+from ..tiles.geographic import WGS84_A, WGS84_B, WGS84_E2
 
 QUANTIZED = 32767  # u, v and heights are 0 .. 32767
-WGS84_A = 6378137.0
-WGS84_B = 6356752.314245179
-_E2 = 1.0 - (WGS84_B / WGS84_A) ** 2
 _SCALED = np.array([WGS84_A, WGS84_A, WGS84_B])  # the ellipsoid-scaled frame's axes
 NORMALS_EXTENSION = 1  # octvertexnormals
 _HEADER = struct.Struct("<3d2f4d3d")
@@ -36,10 +34,10 @@ def geodetic_to_ecef(lon, lat, height):
     """Earth-centred, Earth-fixed metres of WGS84 longitudes, latitudes (degrees) and
     heights (metres), ``(n, 3)``."""
     lam, phi = np.radians(lon), np.radians(lat)
-    n = WGS84_A / np.sqrt(1.0 - _E2 * np.sin(phi) ** 2)
+    n = WGS84_A / np.sqrt(1.0 - WGS84_E2 * np.sin(phi) ** 2)
     return np.column_stack([(n + height) * np.cos(phi) * np.cos(lam),
                             (n + height) * np.cos(phi) * np.sin(lam),
-                            (n * (1.0 - _E2) + height) * np.sin(phi)])
+                            (n * (1.0 - WGS84_E2) + height) * np.sin(phi)])
 
 
 def oct_encode(normals):

@@ -22,9 +22,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import voids
-from ..export.terrain import WGS84_A, WGS84_B
 from ..metadata import MODEL_GEOCENTRIC, MODEL_GEOGRAPHIC, MODEL_UNKNOWN, Georef
 from . import geographic
+from .geographic import WGS84_A, WGS84_E2
 from .sources import as_source
 
 DEFAULT_TILE = 64  # Cesium's own heightmap tiles are 65 samples a side
@@ -212,10 +212,9 @@ def grid_normals(grid, px, py, lons, lats, spacing):
     margin a side, and the slopes are its central differences over ``spacing`` degrees,
     which the tiles sharing an edge compute from the same heights."""
     lam, phi = np.radians(lons), np.radians(lats)
-    e2 = 1.0 - (WGS84_B / WGS84_A) ** 2
     sin_phi, cos_phi = np.sin(phi), np.cos(phi)
-    prime = WGS84_A / np.sqrt(1.0 - e2 * sin_phi ** 2)  # radii of curvature
-    meridian = prime * (1.0 - e2) / (1.0 - e2 * sin_phi ** 2)
+    prime = WGS84_A / np.sqrt(1.0 - WGS84_E2 * sin_phi ** 2)  # radii of curvature
+    meridian = prime * (1.0 - WGS84_E2) / (1.0 - WGS84_E2 * sin_phi ** 2)
     step = 2.0 * math.radians(spacing)
     rise_east = grid[py + 1, px + 2].astype(np.float64) - grid[py + 1, px]
     rise_north = grid[py, px + 1].astype(np.float64) - grid[py + 2, px + 1]
