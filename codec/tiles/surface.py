@@ -164,6 +164,10 @@ def load(dem, georef=None):
                          np.float64).reshape(shape[:2])
     if source.nodata is not None:
         heights[heights == source.nodata] = np.nan
+    infinite = int(np.isinf(heights).sum())
+    if infinite:
+        raise ValueError(f"the DEM has {infinite} infinite height{'s' * (infinite > 1)} (inf "
+                         "or -inf): mark voids as NaN or nodata")
     if not _geographic(georef):
         heights, georef = _reproject(heights, georef)
         heights = heights.astype(np.float64)

@@ -15,6 +15,7 @@ mesh, ``z/x/y.terrain`` (quantized-mesh, gzip). The finest level ``Z`` is held t
 ``max_error`` and level ``z`` to ``max_error * coarsen ** (Z - z)``. A tile is one task, a
 plain function of its inputs: the serial loop and a Dask cluster give the same bytes.
 """
+import contextlib
 import dataclasses
 import gzip
 import json
@@ -166,6 +167,9 @@ def encode_terrain_tile(heights, z, x, y, targets, normals):
     steps = np.rint((values[:, 0].astype(np.float64) - q.offset) / q.step).astype(np.int64)
     low = int(steps.min())
     spread = QUANTIZED // max(int(steps.max()) - low, 1)
+    if spread == 0:  # the step keeps grid heights within 32767 steps, not a fit overshooting
+        raise ValueError(f"tile {z}/{x}/{y}: its vertex heights span {int(steps.max()) - low} "
+                         f"steps of {q.step:g} m, more than 32767 (quantized-mesh's 15 bits)")
     bottom = q.offset + low * q.step  # heights on the level's lattice: shared ones alike
     height_range = (bottom, bottom + QUANTIZED / spread * q.step)
     px, py = points[:, 0].astype(np.int64), points[:, 1].astype(np.int64)
@@ -213,9 +217,13 @@ def write_terrain(dem, out_dir, *, max_error, tile=DEFAULT_TILE, max_zoom=None,
     -------
     TerrainGrid
     """
-    options = TileOptions(max_error=max_error, coarsen=coarsen)  # checked when made
-    if options.max_error is None or options.max_error <= 0:
+    try:  # metres, checked here: TileOptions speaks of sample units and allows 0
+        metres = float(max_error)
+    except (TypeError, ValueError):
+        metres = math.nan
+    if isinstance(max_error, bool) or not (math.isfinite(metres) and metres > 0):
         raise ValueError(f"max_error must be a positive number of metres, got {max_error!r}")
+    options = TileOptions(max_error=max_error, coarsen=coarsen)  # checked when made
     out_dir = os.fspath(out_dir)
     if os.path.exists(out_dir) and (not os.path.isdir(out_dir) or os.listdir(out_dir)):
         raise ValueError(f"{out_dir!r} exists and is not an empty directory")
@@ -226,9 +234,14 @@ def write_terrain(dem, out_dir, *, max_error, tile=DEFAULT_TILE, max_zoom=None,
     for z, bound in enumerate(bounds):  # a bound the u/v rounding alone breaks: now
         level_targets(bound, grid.height_range, 0.0, grid.uv_shift(z))
     parent = os.path.dirname(os.path.abspath(out_dir))
-    os.makedirs(parent, exist_ok=True)
-    staging = tempfile.mkdtemp(prefix=f".{os.path.basename(out_dir)}.", dir=parent)
+    made, folder = [], parent  # the parent folders this call makes, removed on error
+    while not os.path.isdir(folder):
+        made.append(folder)
+        folder = os.path.dirname(folder)
+    staging = None
     try:
+        os.makedirs(parent, exist_ok=True)
+        staging = tempfile.mkdtemp(prefix=f".{os.path.basename(out_dir)}.", dir=parent)
         os.chmod(staging, 0o755)  # mkdtemp's 0700 would hide the layer from a web server
         _write_tiles(grid, bounds, normals, scheduler, staging, progress)
         with open(os.path.join(staging, "layer.json"), "w") as f:
@@ -237,7 +250,11 @@ def write_terrain(dem, out_dir, *, max_error, tile=DEFAULT_TILE, max_zoom=None,
             os.rmdir(out_dir)
         os.rename(staging, out_dir)
     except BaseException:
-        shutil.rmtree(staging, ignore_errors=True)
+        if staging is not None:
+            shutil.rmtree(staging, ignore_errors=True)
+        for folder in made:  # deepest first; one another process filled stays
+            with contextlib.suppress(OSError):
+                os.rmdir(folder)
         raise
     return grid
 
