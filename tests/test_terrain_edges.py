@@ -80,3 +80,128 @@ def test_vertex_heights_past_32767_steps_are_an_error_not_a_flat_tile():
     targets = terrain.level_targets(0.08, (0.0, 1000.0), 0.0)
     with pytest.raises(ValueError, match="more than 32767"):
         terrain.encode_terrain_tile(heights, 10, 5, 5, targets, False)
+
+
+# ---- the antimeridian and the poles ------------------------------------------------------
+
+GLOBAL = _georef(-180.0, 90.0, 10.0)  # 36 x 18 pixels of 10 degrees: the whole globe
+
+
+@pytest.fixture(scope="module")
+def global_layer(tmp_path_factory):
+    out = tmp_path_factory.mktemp("global") / "layer"
+    grid = terrain.write_terrain(_hills(18, 36), out, max_error=20.0, georef=GLOBAL, tile=8,
+                                 normals=True)
+    return grid, out
+
+
+def _seam_pairs(grid):
+    """Per level and tile row: the westmost and eastmost tiles (on the seam if they touch
+    -180 and 180)."""
+    for z in range(grid.max_zoom + 1):
+        x0, y0, x1, y1 = grid.block(z)
+        for y in range(y0, y1 + 1):
+            yield z, (x0, y), (x1, y)
+
+
+def _column(data, i):
+    """``{row: value}`` of a .tri tile's vertices in grid column ``i``."""
+    from codec import decoder
+    points, values, _ = decoder.decode_mesh(data, strict=True)
+    return {int(r): float(v) for (c, r), v in zip(points, values[:, 0]) if c == i}
+
+
+def test_a_global_dem_has_one_seam_at_every_level(global_layer):
+    grid, out = global_layer
+    assert grid.footprint.wraps
+    t, pairs = grid.tile, 0
+    for z, (x0, y), (x1, _) in _seam_pairs(grid):
+        assert (x0, x1) == (0, (2 << z) - 1)
+        west, east = grid.heights(z, x0, y, 1), grid.heights(z, x1, y, 1)
+        # lon -180 and +180 (and the normals' margin columns beside them) hold one height
+        np.testing.assert_array_equal(west[:, :3], east[:, -3:])
+        assert np.abs(west[1:-1, 1]).min() > 50  # the DEM's own heights, not the taper's 0
+        # the files: the seam edge has the same vertices, with the same values, in both
+        left = _column((out / str(z) / str(x0) / f"{y}.tri").read_bytes(), 0)
+        right = _column((out / str(z) / str(x1) / f"{y}.tri").read_bytes(), t)
+        assert left == right and len(left) >= 2
+        pairs += 1
+    assert pairs == sum(1 << z for z in range(grid.max_zoom + 1))
+
+
+def test_the_terrain_tiles_share_the_seam_edge(global_layer):
+    reader = pytest.importorskip("quantized_mesh_tile.terrain")
+    import gzip
+    import io
+    grid, out = global_layer
+
+    def edge(z, x, y, side):
+        west, south, east, north = geographic.rectangle(z, x, y)
+        tile = reader.TerrainTile(west=west, south=south, east=east, north=north)
+        data = gzip.decompress((out / str(z) / str(x) / f"{y}.terrain").read_bytes())
+        tile.fromBytesIO(io.BytesIO(data), hasLighting=True)
+        listed = tile.westI if side == "west" else tile.eastI
+        return sorted((tile.v[k], round(tile.getVerticesCoordinates()[k][2], 3),
+                       tuple(tile.vLight[k])) for k in listed)
+
+    for z, (x0, y), (x1, _) in _seam_pairs(grid):
+        assert edge(z, x0, y, "west") == edge(z, x1, y, "east")
+
+
+@pytest.mark.parametrize("west", [170.0, -180.0])
+def test_a_dem_touching_the_antimeridian_tapers_across_it(west):
+    # 10 degrees wide at 10..20 N, touching +180 (from the west) or -180 (from the east)
+    grid = terrain.TerrainGrid(_hills(20, 20), georef=_georef(west, 20.0, 0.5), tile=8,
+                               max_zoom=4)
+    for z in range(1, grid.max_zoom + 1):
+        last, y = (2 << z) - 1, grid.block(z)[1]
+        at_180 = grid.heights(z, last, y, 1)[:, -3:]  # 180 - s, 180, 180 + s
+        at_minus_180 = grid.heights(z, 0, y, 1)[:, :3]  # -180 - s, -180, -180 + s
+        np.testing.assert_array_equal(at_180, at_minus_180)
+        # on the seam, the DEM's edge height, not the far side's taper at 0
+        lats = geographic.grid_rows(z, y, grid.tile, 1)
+        rows = (lats > 10.5) & (lats < 19.5)
+        assert np.abs(at_180[rows, 1]).min() > 50
+
+
+def test_a_dem_with_a_meridian_twice_is_refused():
+    # 37 columns of 10 degrees centred on -180 .. 180: the first and last are one meridian
+    with pytest.raises(ValueError, match="more than 360.*one meridian"):
+        surface.load(_hills(18, 37), _georef(-185.0, 90.0, 10.0))
+
+
+def test_each_pole_is_one_height_the_mean_of_the_dems_edge_row(global_layer):
+    grid, out = global_layer
+    dem = _hills(18, 36).astype(np.float64)
+    for z in range(grid.max_zoom + 1):
+        x0, y0, x1, y1 = grid.block(z)
+        north = np.concatenate([grid.heights(z, x, y1)[0] for x in range(x0, x1 + 1)])
+        south = np.concatenate([grid.heights(z, x, y0)[-1] for x in range(x0, x1 + 1)])
+        assert (north == np.float32(dem[0].mean())).all()
+        assert (south == np.float32(dem[-1].mean())).all()
+        # and the layer holds them: one value on each pole row of the .tri tiles
+        for x in range(x0, x1 + 1):
+            from codec import decoder
+            picture = decoder.decode((out / str(z) / str(x) / f"{y1}.tri").read_bytes())
+            assert np.ptp(picture[0]) == 0
+
+
+def test_the_global_layer_is_within_its_bounds(global_layer):
+    import json
+
+    from codec import decoder
+    grid, out = global_layer
+    bounds = json.loads((out / "layer.json").read_text())["tri"]["maxError"]
+    for z in range(grid.max_zoom + 1):
+        for x, y in grid.tiles(z):
+            picture = decoder.decode((out / str(z) / str(x) / f"{y}.tri").read_bytes())
+            assert np.abs(picture - grid.heights(z, x, y)).max() <= bounds[z]
+
+
+def test_the_seam_and_the_poles_are_exact_whatever_the_tile_step():
+    # T = 39: 78 * (180 / 78) is not 180 in float64 (spacing's rounding)
+    for z in (0, 3):
+        assert geographic.grid_columns(z, (2 << z) - 1, 39)[-1] == 180.0
+        assert geographic.grid_columns(z, 0, 39)[0] == -180.0
+        assert geographic.grid_rows(z, 0, 39)[-1] == -90.0
+        assert geographic.grid_rows(z, (1 << z) - 1, 39)[0] == 90.0

@@ -36,14 +36,15 @@ def rectangle(z, x, y):
 def grid_columns(z, x, tile, margin=0):
     """Longitudes of the grid columns of tile column ``x``, ``margin`` more each side."""
     g = np.arange(x * tile - margin, (x + 1) * tile + margin + 1, dtype=np.float64)
-    return g * spacing(z, tile) - 180.0
+    # the antimeridian exactly, whatever spacing()'s rounding: both its tiles' -180 and 180
+    return np.where(g == (2 << z) * tile, 180.0, g * spacing(z, tile) - 180.0)
 
 
 def grid_rows(z, y, tile, margin=0):
     """Latitudes of the grid rows of tile row ``y`` (TMS), north first, ``margin`` more."""
     top = ((1 << z) - 1 - y) * tile
     g = np.arange(top - margin, top + tile + margin + 1, dtype=np.float64)
-    return 90.0 - g * spacing(z, tile)
+    return np.where(g == (1 << z) * tile, -90.0, 90.0 - g * spacing(z, tile))  # the pole
 
 
 def tile_block(bounds, z):

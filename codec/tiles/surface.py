@@ -35,9 +35,10 @@ METRES_PER_DEGREE = WGS84_A * math.pi / 180  # of latitude, near enough for the 
 @dataclass(frozen=True)
 class Footprint:
     """Where a north-up EPSG:4326 DEM is: its top-left corner, degrees per pixel and
-    size, and the widths (degrees) the taper outside it takes at least: ``half``, half
-    the footprint's larger side, and ``steepest``, the width over which the DEM's highest
-    height falls by at most `TAPER_SLOPE`."""
+    size, the widths (degrees) the taper outside it takes at least: ``half``, half the
+    footprint's larger side, and ``steepest``, the width over which the DEM's highest
+    height falls by at most `TAPER_SLOPE`; and the means of its north and south rows, whose
+    tapered values are the poles' one height each."""
     west: float
     north: float
     dx: float
@@ -46,6 +47,8 @@ class Footprint:
     height: int
     half: float
     steepest: float
+    north_mean: float = 0.0
+    south_mean: float = 0.0
 
     @property
     def taper(self):
@@ -56,37 +59,76 @@ class Footprint:
         return (self.west, self.north - self.dy * self.height,
                 self.west + self.dx * self.width, self.north)
 
+    @property
+    def wraps(self):
+        """True when the DEM spans all 360 degrees: its east edge is its west edge."""
+        return math.isclose(self.dx * self.width, 360.0, rel_tol=1e-9)
+
     def shape(self, p):
         """Pixels of pyramid level ``p`` (each a mean of up to 2**p x 2**p pixels)."""
         return -(-self.height >> p), -(-self.width >> p)
 
+    def meridians(self, lons):
+        """Each longitude, or it plus or minus 360 (the same meridian), whichever is
+        nearest the footprint: lon -180 and +180 sample alike. A 360-degree DEM's from its
+        west edge on."""
+        west, _, east, _ = self.bounds
+        if self.wraps:
+            return west + np.mod(lons - west, 360.0)
+        nearest, out = lons, np.maximum(np.maximum(west - lons, lons - east), 0)
+        for turn in (-360.0, 360.0):
+            other = lons + turn
+            gap = np.maximum(np.maximum(west - other, other - east), 0)
+            nearer = gap < out
+            nearest, out = np.where(nearer, other, nearest), np.where(nearer, gap, out)
+        return nearest
+
     def pixel_positions(self, lons, lats, p):
         """Fractional column and row of pyramid level ``p`` (0 at the first pixel's
-        centre) of each longitude and latitude, clamped to the pixel centres."""
+        centre) of each longitude and latitude, clamped to the pixel centres (a
+        360-degree DEM's columns are not: -0.5 .. w - 0.5, its seam half pixels)."""
         h, w = self.shape(p)
-        fx = (lons - self.west) / (self.dx * (1 << p)) - 0.5
+        fx = (self.meridians(lons) - self.west) / (self.dx * (1 << p)) - 0.5
         fy = (self.north - lats) / (self.dy * (1 << p)) - 0.5
-        return np.clip(fx, 0, w - 1), np.clip(fy, 0, h - 1)
+        return (fx if self.wraps else np.clip(fx, 0, w - 1)), np.clip(fy, 0, h - 1)
 
     def sample(self, window, row0, col0, p, lons, lats):
         """Heights (float32, rows x columns) at the grid of ``lats`` x ``lons`` from
-        ``window``, the pixels of pyramid level ``p`` from row ``row0``, column ``col0``."""
+        ``window``, the pixels of pyramid level ``p`` from row ``row0``, column ``col0``
+        (a 360-degree DEM's seam columns interpolate between its first and last)."""
         fx, fy = self.pixel_positions(lons, lats, p)
         ix, iy = np.floor(fx).astype(np.int64), np.floor(fy).astype(np.int64)
         tx, ty = fx - ix, fy - iy
         h, w = self.shape(p)
-        jx, jy = np.minimum(ix + 1, w - 1) - col0, np.minimum(iy + 1, h - 1) - row0
-        ix, iy = ix - col0, iy - row0
+        jx = (ix + 1) % w if self.wraps else np.minimum(ix + 1, w - 1)
+        jx, jy = jx - col0, np.minimum(iy + 1, h - 1) - row0
+        ix, iy = ix % w - col0, iy - row0
         top = window[np.ix_(iy, ix)] * (1 - tx) + window[np.ix_(iy, jx)] * tx
         bottom = window[np.ix_(jy, ix)] * (1 - tx) + window[np.ix_(jy, jx)] * tx
         heights = top * (1 - ty)[:, None] + bottom * ty[:, None]
         west, south, east, north = self.bounds
+        lons = self.meridians(lons)
         out_x = np.maximum(np.maximum(west - lons, lons - east), 0)
         out_y = np.maximum(np.maximum(south - lats, lats - north), 0)
         distance = np.hypot(out_x[None, :] * np.cos(np.radians(lats))[:, None],
                             out_y[:, None])
-        fade = 0.5 * (1 + np.cos(np.pi * np.minimum(distance / self.taper, 1.0)))
-        return (heights * fade).astype(np.float32)
+        heights = (heights * self.fade(distance)).astype(np.float32)
+        for pole, edge in ((90.0, north), (-90.0, south)):
+            # every point of a pole row is the pole: one height, where the taper reaches it
+            if (lats == pole).any() and self.fade(abs(pole - edge)) > 0:
+                heights[lats == pole] = self.pole_height(pole)
+        return heights
+
+    def fade(self, distance):
+        """The taper's factor at ``distance`` degrees (of latitude) from the footprint."""
+        return 0.5 * (1 + np.cos(np.pi * np.minimum(distance / self.taper, 1.0)))
+
+    def pole_height(self, pole):
+        """The height at latitude ``pole`` (90 or -90): its nearest edge row's mean,
+        tapered by the distance to it."""
+        _, south, _, north = self.bounds
+        edge, mean = (north, self.north_mean) if pole > 0 else (south, self.south_mean)
+        return np.float32(mean * self.fade(abs(pole - edge)))
 
 
 def _geographic(georef):
@@ -183,8 +225,12 @@ def load(dem, georef=None):
         heights = voids.fill(heights, mask)
     h, w = heights.shape
     steepest = math.pi * float(np.abs(heights).max()) / (2 * TAPER_SLOPE * METRES_PER_DEGREE)
-    footprint = Footprint(c, f, a, -e, w, h, max(a * w, -e * h) / 2, steepest)
+    footprint = Footprint(c, f, a, -e, w, h, max(a * w, -e * h) / 2, steepest,
+                          float(heights[0].mean()), float(heights[-1].mean()))
     west, south, east, north = footprint.bounds
+    if east - west > 360 and not footprint.wraps:
+        raise ValueError(f"the DEM spans {east - west:g} degrees of longitude, more than 360: "
+                         "its first and last columns are one meridian (drop the last)")
     if west + a / 2 < -180 or east - a / 2 > 180 or south - e / 2 < -90 or \
             north + e / 2 > 90:  # the outer pixel centres (e < 0)
         raise ValueError(f"the DEM spans longitudes {west:g}..{east:g}, latitudes "
@@ -236,8 +282,11 @@ def slope_bound(footprint, pixels, p, spacing):
     """Metres per degree of longitude plus per degree of latitude that a level's surface,
     sampled from pyramid level ``p`` (``pixels``) every ``spacing`` degrees, rises at
     most: its bilinear slopes and the taper's, and no more than its whole height range
-    over one spacing."""
+    over one spacing. A 360-degree DEM's seam cells count, and so does a pole's one height
+    against the row beside it."""
     fp = footprint
+    if fp.wraps:  # the seam cell, between the last column and the first
+        pixels = np.concatenate([pixels, pixels[:, :1]], axis=1)
     rise_x = np.abs(np.diff(pixels, axis=1)) / (fp.dx * (1 << p))
     rise_y = np.abs(np.diff(pixels, axis=0)) / (fp.dy * (1 << p))
     if min(pixels.shape) > 1:  # a bilinear cell's steepest rise: its edges' along each axis
@@ -247,4 +296,10 @@ def slope_bound(footprint, pixels, p, spacing):
     # the taper's rise, L1 in degrees: at most sqrt(2) times its gradient's length
     taper = np.abs(pixels).max() * math.pi / (2 * fp.taper) * math.sqrt(2)
     span = max(float(pixels.max()), 0.0) - min(float(pixels.min()), 0.0)
-    return min(float(cells.max(initial=0.0)) + taper, 2 * span / spacing)
+    steepest = float(cells.max(initial=0.0))
+    _, south, _, north = fp.bounds
+    for pole, edge in ((90.0, north), (-90.0, south)):
+        if fp.fade(abs(pole - edge)) > 0:  # the pole's row is one height: a rise to it
+            rise = float(np.abs(pixels - fp.pole_height(pole)).max()) / spacing
+            steepest = max(steepest, rise)
+    return min(steepest + taper, 2 * span / spacing)

@@ -110,6 +110,8 @@ class TerrainGrid:
             geographic.grid_rows(z, y, self.tile, margin), p)
         col0, row0 = int(fx.min()), int(fy.min())
         col1 = min(int(fx.max()) + 1, pixels.shape[1] - 1)
+        if fx.min() < 0 or fx.max() > pixels.shape[1] - 1:  # a 360-degree DEM's seam:
+            col0, col1 = 0, pixels.shape[1] - 1  # its first and last columns
         row1 = min(int(fy.max()) + 1, pixels.shape[0] - 1)
         return np.array(pixels[row0:row1 + 1, col0:col1 + 1]), row0, col0, p
 
