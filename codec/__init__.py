@@ -7,19 +7,19 @@ encoder's options as one object, `TileOptions` a tile set's (`codec.tiles`).
 The names are imported when first used (PEP 562), so that ``import codec`` and the
 command line's ``--help`` do not load numba.
 """
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
+from ._lazy import lazy_names
 from .options import EncodeOptions, TileOptions
 
 if TYPE_CHECKING:
-    from .decoder import (Decoder, TruncatedFileWarning, decode, decode_mesh, read_header,
-                          read_info)
+    from .decoder import Decoder, TruncatedFileWarning, decode, decode_mesh, read_info
     from .encoder import DEFAULT_METRIC, encode
-    from .format import METRICS, TriFormatError
+    from .format import METRICS, TriFormatError, read_header
 
 _HOMES = {
     "Decoder": "decoder", "TruncatedFileWarning": "decoder", "decode": "decoder",
-    "decode_mesh": "decoder", "read_header": "decoder", "read_info": "decoder",
+    "decode_mesh": "decoder", "read_header": "format", "read_info": "decoder",
     "DEFAULT_METRIC": "encoder", "encode": "encoder",
     "METRICS": "format", "TriFormatError": "format",
 }
@@ -29,13 +29,7 @@ __all__ = ["DEFAULT_METRIC", "METRICS", "Decoder", "EncodeOptions", "TileOptions
            "read_header", "read_info"]
 
 
-def __getattr__(name: str) -> Any:
-    if name not in _HOMES:
-        raise AttributeError(f"module 'codec' has no attribute {name!r}")
-    import importlib
-    value = getattr(importlib.import_module(f".{_HOMES[name]}", __name__), name)
-    globals()[name] = value
-    return value
+__getattr__ = lazy_names(__name__, _HOMES)
 
 
 def __dir__() -> list[str]:

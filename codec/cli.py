@@ -12,7 +12,7 @@ import warnings
 
 import click
 
-from .format import MAX_PIXELS, METRICS, TriFormatError
+from .format import MAX_PIXELS, METRICS, TriFormatError, read_header
 from .options import (BOUNDED_METRIC, DEFAULT_COARSEN, DEFAULT_DENSITY, DEFAULT_EFFORT,
                       DEFAULT_METRIC, MAX_QUALITY, QUALITY_PSNR, EncodeOptions, TileOptions,
                       quality_psnr)
@@ -320,7 +320,7 @@ def decode(source, output, scale, size, out_format, level, max_bytes, strict, ev
                 image = decoder.decode(data, level=level, strict=strict, max_pixels=limit,
                                        scale=scale, size=size)
     if output is not None:
-        header = decoder.read_header(data, max_pixels=limit)
+        header = read_header(data, max_pixels=limit)
         _write_picture(output, image, suffix,
                        _drawn_at(metadata.metadata_of(data, limit), header, image.shape))
     if mesh_out is not None:
@@ -385,7 +385,7 @@ def _decode_streaming(source, folder, suffix, max_bytes, strict, max_pixels, sca
                                          dec.header, picture.shape)
                 _write_picture(os.path.join(folder, f"level-{dec.max_level:02d}{suffix}"),
                                picture, suffix, meta)
-                if dec.max_level + 1 == len(dec.header.levels):
+                if dec.max_level + 1 == len(dec.header.level_points):
                     break
                 dec.max_level += 1
                 dec.feed(b"")
@@ -441,7 +441,7 @@ def info(source, level_bytes, compare, max_pixels):
         sizes = decoder.read_info(data, max_pixels=limit)["level_bytes"]
     total = 0
     click.echo("level  points  cumulative" + ("  bytes  bits/point" if sizes is not None else ""))
-    for k, n in enumerate(h.levels):
+    for k, n in enumerate(h.level_points):
         total += n
         line = f"{k:5d}  {n:6d}  {total:10d}"
         if sizes is not None and k < len(sizes):

@@ -6,7 +6,7 @@ import numpy as np
 
 from . import entropy, voids
 from . import format as fmt
-from .format import TriFormatError, read_header  # noqa: F401  (read_header: until 18:45)
+from .format import TriFormatError
 from .mesh import ProgressiveMesh
 from .quantize import Quantizer
 from .raster import target_size

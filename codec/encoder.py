@@ -10,7 +10,8 @@ import numpy.typing as npt
 from . import entropy, fit, quantize, raster, relocate, voids, targets as target_rules
 from . import format as fmt
 from .mesh import ProgressiveMesh
-from .metrics import METRICS, metric_id
+from .format import metric_id
+from .metrics import METRICS
 from .decoder import decode, read_info
 from .options import DEFAULT_DENSITY, DEFAULT_METRIC, EncodeOptions, metric_for
 from .refine import Refiner, point_budget
@@ -85,7 +86,7 @@ def write(points, values, header, earlier=()):
     stream_order = np.zeros(0, np.int64)  # row of ``points`` of each mesh vertex
     banks, tokens = [], []
     start = 0
-    for k, size in enumerate(header.levels):
+    for k, size in enumerate(header.level_points):
         target = np.asarray(earlier[k]) if k < len(earlier) else values
         units, coded = header.units(k), header.coded(k)
         rows = np.arange(start, start + size)
@@ -98,7 +99,7 @@ def write(points, values, header, earlier=()):
             order = np.argsort(rank, kind="stable")
             rows, rank = rows[order], rank[order]
         xy = points[rows]
-        syntax = fmt.point_syntax(header, k)
+        syntax = entropy.point_syntax(header, k)
         if k == 0:
             vals = np.zeros((size, header.channels), np.int64)
             before = np.zeros(header.channels, np.int64)
@@ -119,7 +120,7 @@ def write(points, values, header, earlier=()):
         earlier_vertices = mesh.n
         mesh.add(xy, vals)
         stream_order = np.concatenate([stream_order, rows])
-        correction = fmt.correction_syntax(header, k)
+        correction = entropy.correction_syntax(header, k)
         if header.corrections[k] and len(correction) and earlier_vertices:
             old = mesh.values[:earlier_vertices]
             steps = _on_units(target[stream_order[:earlier_vertices]] - old, units)[:, coded]

@@ -476,18 +476,6 @@ class Scan:
                 - self.x0[at]).astype(np.int64)
 
 
-# Moved to codec.entropy (the level syntax is section 4's); codec/encoder.py switches
-# at 18:45 UTC (issue 23), then these two go.
-def point_syntax(header, level):
-    from .entropy import point_syntax as moved
-    return moved(header, level)
-
-
-def correction_syntax(header, level):
-    from .entropy import correction_syntax as moved
-    return moved(header, level)
-
-
 def corners(width, height):
     """The image corners in file order, without repeats: (0,0), (w-1,0), (0,h-1), (w-1,h-1)."""
     out = []

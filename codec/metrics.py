@@ -16,7 +16,7 @@ and ``e**2`` its square. Readings where the paper is silent (our choices):
 import numpy as np
 
 from ._jit import jit_inline, jit_noalloc
-from .format import METRICS, metric_id  # noqa: F401  (metric_id: until 18:45)
+from .format import METRICS
 from .raster import pixel_step
 
 MAE, AVS, SVS, LMAE, LAVS, MAEA, MAES, AVSS, SVSAS, JC, CZD, SVSAM = range(len(METRICS))

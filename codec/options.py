@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from . import targets
+from .format import metric_id
 
 DEFAULT_METRIC = "SVS"  # best or near-best PSNR at 0.1 bpp on camera, astronaut, coffee, moon
 BOUNDED_METRIC = "MAE"  # for max-error bounds: 1.5x fewer points than SVS on the DEM at E=20
@@ -42,7 +43,6 @@ def metric_for(metric: str | None, max_error: float | None) -> str:
 
 def _check_metric(metric: str | None) -> None:
     if metric is not None:
-        from .metrics import metric_id  # numba: only when a metric is named
         metric_id(metric)
 
 

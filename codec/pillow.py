@@ -24,9 +24,9 @@ import numpy as np
 from PIL import Image, ImageFile, UnidentifiedImageError
 
 from . import metadata
-from .decoder import decode, read_header
+from .decoder import decode
 from .encoder import encode
-from .format import SIGNATURE, TriFormatError
+from .format import SIGNATURE, TriFormatError, read_header
 from .io import TRI
 from .options import EncodeOptions
 
@@ -75,7 +75,7 @@ def level_for(header, size):
     that reaches the share is the answer (the last one for the full size).
     """
     scale = max(size[0] / header.width, size[1] / header.height)
-    cumulative = np.cumsum(header.levels)
+    cumulative = np.cumsum(header.level_points)
     wanted = cumulative[-1] * min(1.0, scale) ** 2
     return int(np.searchsorted(cumulative, wanted))
 
@@ -106,7 +106,7 @@ class TriImageFile(ImageFile.ImageFile):
             self.info["exif"] = exif.tobytes()
         if meta.georef is not None:
             self.info["georef"] = meta.georef
-        self._set_level(len(header.levels) - 1)
+        self._set_level(len(header.level_points) - 1)
 
     def _set_level(self, level):
         self.tri_level = level

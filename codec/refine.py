@@ -19,6 +19,7 @@ import numpy as np
 from . import delaunay, metrics, raster
 from . import targets
 from ._jit import jit_inline, jit_noalloc
+from .format import metric_id
 from .coded_image import image3
 
 State = namedtuple("State", "image curv values cand score maxabs sse heap heap_pos eheap "
@@ -324,7 +325,7 @@ class Refiner:
 
     def __init__(self, image, metric="SVS", grid=1):
         self.image = image3(image)
-        self.metric = metrics.metric_id(metric)
+        self.metric = metric_id(metric)
         if int(grid) != grid or grid < 1:
             raise ValueError(f"grid must be a positive integer, got {grid}")
         self.grid = int(grid)

@@ -8,7 +8,7 @@ from PIL import Image, ImageCms, ImageFile, ImageOps
 
 import codec
 import codec.pillow  # noqa: F401  (registers the plugin)
-from codec.decoder import read_header
+from codec.format import read_header
 
 DATA = Path(__file__).parent / "data"
 
@@ -60,7 +60,7 @@ def test_save_takes_the_encoder_options(tmp_path, astronaut):
     assert 10 * np.log10(255 ** 2 / mse) >= 25
     Image.fromarray(astronaut).save(path, points=200, levels=1, effort=0)
     header = read_header(path.read_bytes())
-    assert header.n_points == 200 and len(header.levels) == 2
+    assert header.n_points == 200 and len(header.level_points) == 2
 
 
 @pytest.mark.parametrize("mode, array", [

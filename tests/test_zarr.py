@@ -10,7 +10,7 @@ zarr = pytest.importorskip("zarr")
 numcodecs = pytest.importorskip("numcodecs")
 
 import codec  # noqa: E402
-from codec.decoder import read_header  # noqa: E402
+from codec.format import read_header  # noqa: E402
 from codec.zarr_codec import Tri, TriZarr3  # noqa: E402
 
 DEM = np.load(Path(__file__).parent / "data" / "jacksboro-dem-48.npy")

@@ -8,8 +8,8 @@ Importing ``tiles.layout`` from outside ``tiles`` also runs ``tiles/__init__.py`
 an import is an arrow to the package as well.
 
     python tools/floors.py                 # floors, arrows and counts on stdout
-    python tools/floors.py --svg docs/floors.svg
-    python tools/floors.py --text          # the text picture docs/architecture.md embeds
+    python tools/floors.py --svg docs/floors.svg --doc docs/architecture.md
+    python tools/floors.py --text          # the text picture alone
 
 tests/test_architecture.py reads the same graph to hold the developer's guide's rules.
 """
@@ -299,14 +299,33 @@ def summary(modules):
             f"{len(every)} arrows ({deferred} deferred), {len(cycles(modules))} cycles")
 
 
+DOC_BEGIN, DOC_END = "<!-- floors: begin (tools/floors.py --doc) -->", "<!-- floors: end -->"
+
+
+def write_doc(path, modules):
+    """Replace the text picture between the markers of ``path`` with today's."""
+    text = path.read_text()
+    if DOC_BEGIN not in text or DOC_END not in text:
+        raise SystemExit(f"{path}: no {DOC_BEGIN!r} ... {DOC_END!r} block to replace")
+    head, rest = text.split(DOC_BEGIN, 1)
+    tail = rest.split(DOC_END, 1)[1]
+    block = f"{DOC_BEGIN}\n```\n{summary(modules)}\n\n{text_picture(modules)}\n```\n{DOC_END}"
+    path.write_text(head + block + tail)
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--svg", type=Path, help="write the picture as SVG here")
+    parser.add_argument("--doc", type=Path, help="rewrite the text picture in this Markdown file")
     parser.add_argument("--text", action="store_true", help="print the text picture only")
     args = parser.parse_args(argv)
     modules = read_graph()
     if args.svg:
         args.svg.write_text(svg_picture(modules))
+    if args.doc:
+        write_doc(args.doc, modules)
+    if args.svg or args.doc:
+        return
     if args.text:
         print(text_picture(modules))
         return

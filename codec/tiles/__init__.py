@@ -18,7 +18,7 @@ import os
 import numpy as np
 
 from .. import decoder
-from ..format import TriFormatError
+from ..format import TriFormatError, read_header
 from ..options import TileOptions
 from .batch import encode_files
 from .encode import Targets, encode_edge, encode_tile, make_targets, new_layout, plan
@@ -200,13 +200,13 @@ class TileSet:
     def decode_tile(self, level, row, col):
         """The samples of one tile (borders included)."""
         data = self.tile_bytes(level, row, col)
-        self._check(level, row, col, decoder.read_header(data))
+        self._check(level, row, col, read_header(data))
         return decoder.decode(data, strict=True)
 
     def tile_mesh(self, level, row, col):
         """``(points, values, triangles)`` of one tile, points in level coordinates."""
         data = self.tile_bytes(level, row, col)
-        self._check(level, row, col, decoder.read_header(data))
+        self._check(level, row, col, read_header(data))
         points, values, triangles = decoder.decode_mesh(data, strict=True)
         rows, cols = self.layout.grid(level)
         return points + [cols[col][0], rows[row][0]], values, triangles

@@ -23,7 +23,7 @@ import numpy as np
 
 from .. import encoder, quantize, raster, targets as target_rules, voids
 from .. import format as fmt
-from ..metrics import metric_id
+from ..format import metric_id
 from ..options import metric_for
 from ..quantize import Quantizer
 from ..refine import Refiner
