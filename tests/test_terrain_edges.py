@@ -1,12 +1,16 @@
 """Terrain layers at the globe's edges and on bad input (codec.tiles.surface, terrain): the
 antimeridian (lon -180 and +180 one meridian), the poles (one height), non-finite heights,
 bounds in metres, no folder left by a failed write, the WGS84 constants' one home."""
+import gzip
+import io
+import json
 import subprocess
 import sys
 
 import numpy as np
 import pytest
 
+from codec import decoder
 from codec.metadata import MODEL_GEOGRAPHIC, Georef
 from codec.tiles import geographic, surface, terrain
 
@@ -106,7 +110,6 @@ def _seam_pairs(grid):
 
 def _column(data, i):
     """``{row: value}`` of a .tri tile's vertices in grid column ``i``."""
-    from codec import decoder
     points, values, _ = decoder.decode_mesh(data, strict=True)
     return {int(r): float(v) for (c, r), v in zip(points, values[:, 0]) if c == i}
 
@@ -131,8 +134,6 @@ def test_a_global_dem_has_one_seam_at_every_level(global_layer):
 
 def test_the_terrain_tiles_share_the_seam_edge(global_layer):
     reader = pytest.importorskip("quantized_mesh_tile.terrain")
-    import gzip
-    import io
     grid, out = global_layer
 
     def edge(z, x, y, side):
@@ -181,15 +182,22 @@ def test_each_pole_is_one_height_the_mean_of_the_dems_edge_row(global_layer):
         assert (south == np.float32(dem[-1].mean())).all()
         # and the layer holds them: one value on each pole row of the .tri tiles
         for x in range(x0, x1 + 1):
-            from codec import decoder
             picture = decoder.decode((out / str(z) / str(x) / f"{y1}.tri").read_bytes())
             assert np.ptp(picture[0]) == 0
 
 
-def test_the_global_layer_is_within_its_bounds(global_layer):
-    import json
+def test_a_pole_the_taper_reaches_is_one_height_too():
+    # 80..88 N: the taper (5 degrees) reaches the pole, 2 degrees away
+    grid = terrain.TerrainGrid(_hills(16, 20), georef=_georef(0.0, 88.0, 0.5), tile=8,
+                               max_zoom=4)
+    pole = grid.footprint.pole_height(90.0)
+    assert 0 < pole < _hills(16, 20)[0].mean()
+    for z in range(grid.max_zoom + 1):
+        row = np.concatenate([grid.heights(z, x, (1 << z) - 1)[0] for x in range(2 << z)])
+        assert (row == pole).all()
 
-    from codec import decoder
+
+def test_the_global_layer_is_within_its_bounds(global_layer):
     grid, out = global_layer
     bounds = json.loads((out / "layer.json").read_text())["tri"]["maxError"]
     for z in range(grid.max_zoom + 1):
@@ -205,3 +213,21 @@ def test_the_seam_and_the_poles_are_exact_whatever_the_tile_step():
         assert geographic.grid_columns(z, 0, 39)[0] == -180.0
         assert geographic.grid_rows(z, 0, 39)[-1] == -90.0
         assert geographic.grid_rows(z, (1 << z) - 1, 39)[0] == 90.0
+
+
+def test_the_global_layer_as_a_globe_draws_it_is_within_its_bounds(global_layer):
+    pytest.importorskip("quantized_mesh_tile.terrain")
+    from test_terrain import _check_meshes  # both meshes drawn linearly, u, v rounded
+    _check_meshes(*global_layer)
+
+
+def test_a_grid_point_on_a_global_dems_last_pixel_centre_samples_it():
+    # 64 columns of 5.625 degrees: level 6's tile 126 (T = 8) ends on the last pixel's
+    # centre, 177.1875, which takes no weight from the first column across the seam
+    dem = _hills(32, 64)
+    grid = terrain.TerrainGrid(dem, georef=_georef(-180.0, 90.0, 5.625), tile=8, max_zoom=6)
+    assert geographic.grid_columns(6, 126, 8)[-1] == 177.1875
+    assert geographic.grid_rows(6, 46, 8)[0] == 90 - 5.625 * 8.5  # and row 8's
+    heights = grid.heights(6, 126, 46)
+    assert heights[0, -1] == pytest.approx(dem[8, -1], abs=1e-3)
+    np.testing.assert_array_equal(heights[:, -1], grid.heights(6, 127, 46)[:, 0])

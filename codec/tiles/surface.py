@@ -100,7 +100,10 @@ class Footprint:
         ix, iy = np.floor(fx).astype(np.int64), np.floor(fy).astype(np.int64)
         tx, ty = fx - ix, fy - iy
         h, w = self.shape(p)
-        jx = (ix + 1) % w if self.wraps else np.minimum(ix + 1, w - 1)
+        if self.wraps:  # the next column across the seam only where it weighs
+            jx = np.where(tx > 0, (ix + 1) % w, ix % w)
+        else:
+            jx = np.minimum(ix + 1, w - 1)
         jx, jy = jx - col0, np.minimum(iy + 1, h - 1) - row0
         ix, iy = ix % w - col0, iy - row0
         top = window[np.ix_(iy, ix)] * (1 - tx) + window[np.ix_(iy, jx)] * tx
