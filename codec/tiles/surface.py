@@ -9,7 +9,9 @@ samples a pyramid of 2x2 means whose spacing is at most the level's, so that coa
 tiles are not aliased. Outside the footprint the height is the nearest edge height
 tapered to 0 (the ellipsoid) over a width of half the footprint's larger side, or more
 where the taper would fall steeper than 1 in 4: no wall at the DEM's edge, and 0 far
-from it, as in the root tiles.
+from it, as in the root tiles. Longitudes are one circle: lon -180 and +180 are the same
+meridian (the taper crosses it, and a 360-degree DEM interpolates across it), and each
+pole, one point, has one height (its nearest edge row's mean, tapered).
 
 Every height is a function of its grid point's longitude and latitude only, computed from
 the same integers by every tile that holds the point (`codec.tiles.geographic`): tiles
