@@ -1,6 +1,7 @@
 """Terrain layers at the globe's edges and on bad input (codec.tiles.surface, terrain): the
 antimeridian (lon -180 and +180 one meridian), the poles (one height), non-finite heights,
-bounds in metres, no folder left by a failed write, the WGS84 constants' one home."""
+bounds in metres, no folder left by a failed write, the WGS84 constants' one home
+(codec.wgs84)."""
 import gzip
 import io
 import json
@@ -28,14 +29,18 @@ def _hills(rows, columns, seed=5):
 
 # ---- one home for the ellipsoid ----------------------------------------------------------
 
-def test_the_wgs84_constants_live_in_geographic_and_surface_needs_no_export():
+def test_the_wgs84_constants_have_one_home_that_joins_no_two_sides():
+    from codec import wgs84
     from codec.export import terrain as quantized
-    assert quantized.WGS84_A is geographic.WGS84_A and quantized.WGS84_B is geographic.WGS84_B
-    assert geographic.WGS84_E2 == pytest.approx(0.00669437999014)  # WGS84's e squared
-    run = subprocess.run([sys.executable, "-c", "import sys, codec.tiles.surface\n"
-                          "assert 'codec.export' not in sys.modules, 'export imported'"],
-                         capture_output=True, text=True, timeout=120)
-    assert run.returncode == 0, run.stderr
+    assert quantized.wgs84 is wgs84 and surface.wgs84 is wgs84
+    assert wgs84.E2 == pytest.approx(0.00669437999014)  # WGS84's e squared
+    # the tile sets do not load the exporter, and the exporter not the tile sets (encoder)
+    for module, away in (("codec.tiles.surface", "codec.export"),
+                         ("codec.export.terrain", "codec.tiles")):
+        run = subprocess.run([sys.executable, "-c", f"import sys, {module}\n"
+                              f"assert {away!r} not in sys.modules, {away!r}"],
+                             capture_output=True, text=True, timeout=120)
+        assert run.returncode == 0, run.stderr
 
 
 # ---- bad input ---------------------------------------------------------------------------

@@ -20,11 +20,11 @@ import struct
 
 import numpy as np
 
+from .. import wgs84
 from ..metadata import MODEL_GEOGRAPHIC, MODEL_UNKNOWN
-from ..tiles.geographic import WGS84_A, WGS84_B, WGS84_E2
 
 QUANTIZED = 32767  # u, v and heights are 0 .. 32767
-_SCALED = np.array([WGS84_A, WGS84_A, WGS84_B])  # the ellipsoid-scaled frame's axes
+_SCALED = np.array([wgs84.A, wgs84.A, wgs84.B])  # the ellipsoid-scaled frame's axes
 NORMALS_EXTENSION = 1  # octvertexnormals
 _HEADER = struct.Struct("<3d2f4d3d")
 _FAR = 1e8  # scaled-space magnitude of an occlusion point no horizon hides
@@ -34,10 +34,10 @@ def geodetic_to_ecef(lon, lat, height):
     """Earth-centred, Earth-fixed metres of WGS84 longitudes, latitudes (degrees) and
     heights (metres), ``(n, 3)``."""
     lam, phi = np.radians(lon), np.radians(lat)
-    n = WGS84_A / np.sqrt(1.0 - WGS84_E2 * np.sin(phi) ** 2)
+    n = wgs84.A / np.sqrt(1.0 - wgs84.E2 * np.sin(phi) ** 2)
     return np.column_stack([(n + height) * np.cos(phi) * np.cos(lam),
                             (n + height) * np.cos(phi) * np.sin(lam),
-                            (n * (1.0 - WGS84_E2) + height) * np.sin(phi)])
+                            (n * (1.0 - wgs84.E2) + height) * np.sin(phi)])
 
 
 def oct_encode(normals):

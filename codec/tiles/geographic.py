@@ -11,10 +11,6 @@ import math
 
 import numpy as np
 
-WGS84_A = 6378137.0  # the ellipsoid's semi-major axis, metres
-WGS84_B = 6356752.314245179  # its semi-minor axis
-WGS84_E2 = 1.0 - (WGS84_B / WGS84_A) ** 2  # its first eccentricity, squared
-
 
 def tile_degrees(z):
     """Degrees a side of a tile of level ``z``."""

@@ -23,15 +23,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import voids
+from .. import voids, wgs84
 from ..metadata import MODEL_GEOCENTRIC, MODEL_GEOGRAPHIC, MODEL_UNKNOWN, Georef
 from . import geographic
-from .geographic import WGS84_A, WGS84_E2
 from .sources import as_source
 
 DEFAULT_TILE = 64  # Cesium's own heightmap tiles are 65 samples a side
 TAPER_SLOPE = 0.25  # the taper outside a DEM falls at most 1 in 4 (14 degrees)
-METRES_PER_DEGREE = WGS84_A * math.pi / 180  # of latitude, near enough for the taper
+METRES_PER_DEGREE = wgs84.A * math.pi / 180  # of latitude, near enough for the taper
 
 
 @dataclass(frozen=True)
@@ -268,8 +267,8 @@ def grid_normals(grid, px, py, lons, lats, spacing):
     which the tiles sharing an edge compute from the same heights."""
     lam, phi = np.radians(lons), np.radians(lats)
     sin_phi, cos_phi = np.sin(phi), np.cos(phi)
-    prime = WGS84_A / np.sqrt(1.0 - WGS84_E2 * sin_phi ** 2)  # radii of curvature
-    meridian = prime * (1.0 - WGS84_E2) / (1.0 - WGS84_E2 * sin_phi ** 2)
+    prime = wgs84.A / np.sqrt(1.0 - wgs84.E2 * sin_phi ** 2)  # radii of curvature
+    meridian = prime * (1.0 - wgs84.E2) / (1.0 - wgs84.E2 * sin_phi ** 2)
     step = 2.0 * math.radians(spacing)
     rise_east = grid[py + 1, px + 2].astype(np.float64) - grid[py + 1, px]
     rise_north = grid[py, px + 1].astype(np.float64) - grid[py + 2, px + 1]
