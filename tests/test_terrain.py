@@ -16,7 +16,6 @@ from codec.options import TileOptions
 from codec.tiles import geographic, terrain
 from codec.tiles.encode import encode_tile, make_targets
 
-reader = pytest.importorskip("quantized_mesh_tile.terrain")
 
 WEST, NORTH, N = 7.0, 46.1, 65
 STEP = 0.05 / (N - 1)
@@ -46,6 +45,7 @@ def layer(dem, tmp_path_factory):
 
 def _read(out, z, x, y):
     """A tile as quantized-mesh-tile reads it (with its normals if the layer has them)."""
+    reader = pytest.importorskip("quantized_mesh_tile.terrain")  # only the tests reading .terrain skip
     lighting = "extensions" in json.loads((out / "layer.json").read_text())
     west, south, east, north = geographic.rectangle(z, x, y)
     tile = reader.TerrainTile(west=west, south=south, east=east, north=north)
