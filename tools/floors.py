@@ -255,7 +255,7 @@ def svg_picture(modules):
     floor, side = floors(modules), sides(modules)
     widest = max(len(r) for r in rows)
     width = MARGIN * 2 + LABEL_W + widest * (BOX_W + GAP_X)
-    height = MARGIN * 2 + len(rows) * (BOX_H + GAP_Y) + 20
+    height = MARGIN * 2 + len(rows) * (BOX_H + GAP_Y) + 40
     where = {}
     for i, row in enumerate(rows):
         indent = (widest - len(row)) * (BOX_W + GAP_X) // 2
@@ -281,12 +281,12 @@ def svg_picture(modules):
         out.append(f'<text x="{x + BOX_W // 2}" y="{y + 17}" text-anchor="middle">{name}</text>')
     x = MARGIN + LABEL_W
     for label, colour in SIDES.items():
-        out.append(f'<rect x="{x}" y="{height - MARGIN - 12}" width="14" height="14" '
+        out.append(f'<rect x="{x}" y="{height - MARGIN - 32}" width="14" height="14" '
                    f'fill="{colour}" stroke="#446"/>')
-        out.append(f'<text x="{x + 20}" y="{height - MARGIN}">{label}</text>')
+        out.append(f'<text x="{x + 20}" y="{height - MARGIN - 20}">{label}</text>')
         x += 150
-    out.append(f'<text x="{x}" y="{height - MARGIN}" fill="#667">{summary(modules)}; '
-               'dashed: deferred imports</text>')
+    out.append(f'<text x="{MARGIN + LABEL_W}" y="{height - MARGIN}" fill="#667">'
+               f'{summary(modules)}; dashed: deferred imports</text>')
     out.append("</svg>")
     return "\n".join(out) + "\n"
 
