@@ -138,6 +138,18 @@ export class TriImg extends HTMLElement {
     this._drawAtDevice();
   }
 
+  // The box as laid out now: a file may arrive before the ResizeObserver's first report
+  // (it waits for a frame, which a loaded machine or a hidden page delays), and a picture
+  // drawn at its coded size would then fire `load` at the wrong size.
+  _measure() {
+    if (!this.isConnected) return;
+    const style = getComputedStyle(this);
+    const box = [parseFloat(style.width), parseFloat(style.height)];
+    if (!box.every((v) => v > 0)) return;
+    if (this._box && box[0] === this._box[0] && box[1] === this._box[1]) return;
+    this._resized({ contentRect: { width: box[0], height: box[1] } });
+  }
+
   /** Have the decoder draw at the box's device pixels from now on; repaint. */
   _drawAtDevice() {
     const decoder = this._decoder;
@@ -181,6 +193,7 @@ export class TriImg extends HTMLElement {
       if (!response.ok) throw new Error(`${src}: HTTP ${response.status} ${response.statusText}`.trim());
       const reader = response.body.getReader();
       const decoder = this._decoder = new TriDecoder();
+      this._measure();
       this._drawAtDevice();
       for (;;) {
         const { done, value } = await reader.read();
@@ -198,6 +211,7 @@ export class TriImg extends HTMLElement {
         }));
       }
       if (!this.picture) throw new Error(`${src}: the file ends before anything can be drawn`);
+      this._measure();
       this.complete = true;
       this.dispatchEvent(new Event('load'));
     } catch (error) {

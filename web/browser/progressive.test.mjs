@@ -113,11 +113,15 @@ for (const name of FILES) {
   });
 }
 
-test('an element with its own size paints the picture scaled to it', { timeout: 60000 }, async () => {
+for (const observer of ['reporting', 'silent']) {
+test(`an element with its own size paints the picture scaled to it (ResizeObserver ${observer})`, { timeout: 60000 }, async () => {
   const { page } = session;
   gate.name = null;
-  const painted = await page.evaluate(async (src) => {
+  const painted = await page.evaluate(async ([src, silent]) => {
     document.body.innerHTML = '';
+    // a file that arrives before the observer's first report (a loaded machine delays it)
+    const real = window.ResizeObserver;
+    if (silent) window.ResizeObserver = class { observe() {} disconnect() {} };
     const el = document.createElement('tri-img');
     el.style.width = '200px';
     el.style.height = '150px';
@@ -127,14 +131,16 @@ test('an element with its own size paints the picture scaled to it', { timeout: 
     });
     el.src = src;
     document.body.append(el);
+    window.ResizeObserver = real;
     await loaded;
     const c = el.canvas;
     const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
     let lit = 0;
     for (let i = 0; i < d.length; i += 4) if (d[i + 3] === 255) lit++;
     return { size: [c.width, c.height], lit, complete: el.complete };
-  }, REL(FILES[1] ?? FILES[0]));
+  }, [REL(FILES[1] ?? FILES[0]), observer === 'silent']);
   assert.deepEqual(painted.size, [200, 150]);
   assert.equal(painted.lit, 200 * 150);
   assert.equal(painted.complete, true);
 });
+}
