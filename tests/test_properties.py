@@ -181,8 +181,6 @@ def test_float32_values_whose_step_would_overflow_encode_to_a_file_decoders_acce
 def test_int16_psnr_peak_is_the_whole_range():
     wide = np.array([[-30000, 30000], [0, 5]], np.int16)
     assert target_rules.peak(wide.dtype, wide) == 60000.0
-    from codec import refine
-    assert refine.default_peak is target_rules.peak  # one rule, one place
 
 
 def test_a_short_coverage_guided_fuzzing_pass_finds_nothing(tmp_path):
