@@ -92,9 +92,6 @@ class TerrainGrid:
         x0, y0, x1, y1 = self.block(z)
         return [(x, y) for y in range(y0, y1 + 1) for x in range(x0, x1 + 1)]
 
-    def rectangle(self, z, x, y):
-        return geographic.rectangle(z, x, y)
-
     def _level(self, p):
         while len(self._pyramid) <= p:
             self._pyramid.append(surface.halve(self._pyramid[-1]))
@@ -177,11 +174,9 @@ def encode_terrain_tile(heights, z, x, y, targets, normals):
     px, py = points[:, 0].astype(np.int64), points[:, 1].astype(np.int64)
     u = (2 * px * QUANTIZED + tile) // (2 * tile)  # i * 32767 / T rounded half up
     v = (2 * (tile - py) * QUANTIZED + tile) // (2 * tile)
-    faces = triangles.astype(np.int64)
-    a, b, c = (points[faces[:, k]].astype(np.int64) for k in range(3))
-    clockwise = (b[:, 0] - a[:, 0]) * (a[:, 1] - c[:, 1]) - \
-        (a[:, 1] - b[:, 1]) * (c[:, 0] - a[:, 0]) < 0  # seen with north up
-    faces[clockwise] = faces[clockwise][:, [0, 2, 1]]
+    # the mesh's triangles turn one way in grid rows (y down), as export.geometry relies on:
+    # north up mirrors them, so two corners swap
+    faces = triangles.astype(np.int64)[:, [0, 2, 1]]
     vertex_normals = None
     if normals:
         vertex_normals = surface.grid_normals(
